@@ -1,0 +1,97 @@
+"""Sensor model (SPEC §7): what the controller and observer get instead of the true state.
+
+- platform position: motion capture, white noise ``position_std`` (paper: 1e-2 m);
+- platform orientation: IMU/mocap attitude, white noise ``attitude_std`` on each RPY
+  angle (paper: 1e-2 rad);
+- platform linear velocity: a state estimator's output, modelled as the true velocity
+  plus white noise ``linear_velocity_std``;
+- platform angular velocity: a gyro (true body rate plus white noise
+  ``angular_velocity_std``), converted to RPY rates with T(phi0)^-1 at the measured
+  attitude;
+- joint angles: servo encoders with white noise ``joint_angle_std``;
+- joint rates: numerical filtering, a first-order filtered finite difference of the
+  encoder angles (cut-off ``joint_rate_cutoff_hz``), as the paper says.
+
+All noise comes from the generator passed in, so a seeded episode is reproducible.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+import numpy as np
+
+from odquad_gym.config import as_float, check_keys
+from odquad_gym.rotations import body_rate_matrix, euler_rate_matrix, rpy_to_matrix
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    position_std: float = 1e-2  # m
+    attitude_std: float = 1e-2  # rad
+    linear_velocity_std: float = 1e-2  # m/s
+    angular_velocity_std: float = 1e-2  # rad/s
+    joint_angle_std: float = 1e-3  # rad
+    joint_rate_cutoff_hz: float = 50.0  # Hz
+
+    def __post_init__(self) -> None:
+        for item in fields(self):
+            low_open = item.name == "joint_rate_cutoff_hz"
+            object.__setattr__(self, item.name, as_float(item.name, getattr(self, item.name), low=0.0, low_open=low_open))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], where: str = "sensor noise") -> SensorNoise:
+        check_keys(data, [f.name for f in fields(cls)], where)
+        return cls(**data)
+
+    @classmethod
+    def noiseless(cls) -> SensorNoise:
+        return cls(0.0, 0.0, 0.0, 0.0, 0.0, 1e6)
+
+
+@dataclass
+class Measurement:
+    """What the sensors report at one sample, in SPEC order."""
+
+    q: np.ndarray  # (8,)
+    qd: np.ndarray  # (8,)
+
+
+class SensorModel:
+    """Turns the true (q, qd) into a noisy :class:`Measurement` at a fixed sample period."""
+
+    def __init__(self, noise: SensorNoise, sample_period: float, rng: np.random.Generator) -> None:
+        self.noise = noise
+        self.sample_period = sample_period
+        self.rng = rng
+        tau = 1.0 / (2.0 * np.pi * noise.joint_rate_cutoff_hz)
+        # exact discretization of a first-order low-pass of the finite difference
+        self._rate_blend = 1.0 - np.exp(-sample_period / tau)
+        self._previous_joints: np.ndarray | None = None
+        self._joint_rate = np.zeros(2)
+
+    def reset(self, q: np.ndarray, qd: np.ndarray) -> Measurement:
+        self._previous_joints = None
+        self._joint_rate = np.array(qd[6:8], dtype=float)
+        return self.measure(q, qd)
+
+    def measure(self, q: np.ndarray, qd: np.ndarray) -> Measurement:
+        n = self.noise
+        rng = self.rng
+        q_meas = np.empty(8)
+        q_meas[0:3] = q[0:3] + n.position_std * rng.standard_normal(3)
+        q_meas[3:6] = q[3:6] + n.attitude_std * rng.standard_normal(3)
+        q_meas[6:8] = q[6:8] + n.joint_angle_std * rng.standard_normal(2)
+        qd_meas = np.empty(8)
+        qd_meas[0:3] = qd[0:3] + n.linear_velocity_std * rng.standard_normal(3)
+        body_rate = body_rate_matrix(q[3:6]) @ qd[3:6] + n.angular_velocity_std * rng.standard_normal(3)
+        # the gyro measures body rates; RPY rates follow from the *measured* attitude
+        world_rate = rpy_to_matrix(q_meas[3:6]) @ body_rate
+        qd_meas[3:6] = np.linalg.solve(euler_rate_matrix(q_meas[3:6]), world_rate)
+        if self._previous_joints is not None:
+            difference = (q_meas[6:8] - self._previous_joints) / self.sample_period
+            self._joint_rate = self._joint_rate + self._rate_blend * (difference - self._joint_rate)
+        self._previous_joints = q_meas[6:8].copy()
+        qd_meas[6:8] = self._joint_rate
+        return Measurement(q_meas, qd_meas)

@@ -1,0 +1,22 @@
+import numpy as np
+import pytest
+
+from odquad_gym.model import ODQuadModel
+from odquad_gym.params import ODQuadParams
+
+
+@pytest.fixture(scope="session")
+def params() -> ODQuadParams:
+    return ODQuadParams.default()
+
+
+@pytest.fixture(scope="session")
+def model(params) -> ODQuadModel:
+    return ODQuadModel(params)
+
+
+def random_state(rng: np.random.Generator, joint_limit: float = 0.43) -> tuple[np.ndarray, np.ndarray]:
+    """A state away from the RPY singularity (|theta| < 1.2 rad), joints inside their limits."""
+    q = np.concatenate([rng.uniform(-2, 2, 3), rng.uniform(-1.2, 1.2, 3), rng.uniform(-joint_limit, joint_limit, 2)])
+    qd = rng.normal(size=8) * 2.0
+    return q, qd
