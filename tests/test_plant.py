@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from odquad_gym.plant import ODQuadPlant, SceneGeometry
-from odquad_gym.plant.sensors import SensorModel, SensorNoise
+from odquad_gym.sensors import SensorModel, SensorNoise
 from tests.conftest import random_state
 
 

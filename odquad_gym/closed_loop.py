@@ -1,0 +1,121 @@
+"""One control period of the whole system, the same for scenarios and environments.
+
+    plant state -> sensor model -> measurement -> observer -> controller (+ correction)
+    -> saturation -> plant
+
+The environment decides when the policy acts and what it sees; this module does the
+per-step work and nothing else. ``correction`` (residual mode) is added to the
+baseline's actuator command; ``command`` (full mode) replaces it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from odquad_gym.control import ActuatorCommand, MomentumObserver, TwoLoopController
+from odquad_gym.control.filters import FirstOrderLag
+from odquad_gym.plant import ODQuadPlant
+from odquad_gym.sensors import Measurement, SensorModel
+from odquad_gym.trajectories import Reference, evaluate
+
+
+@dataclass(frozen=True)
+class GraspRule:
+    """Weld the object once the gripper is within ``tolerance`` (m) of it, after ``earliest`` (s)."""
+
+    earliest: float
+    tolerance: float = 0.03
+
+
+@dataclass
+class StepRecord:
+    time: float
+    reference: Reference
+    measurement: Measurement
+    baseline: np.ndarray  # (6,) the controller's command, saturated
+    applied: np.ndarray  # (6,) what was sent to the plant, saturated
+
+
+class ClosedLoop:
+    """Plant + sensors + observer + controller + trajectory at one control period."""
+
+    def __init__(
+        self,
+        plant: ODQuadPlant,
+        controller: TwoLoopController,
+        observer: MomentumObserver,
+        sensor: SensorModel,
+        trajectory,
+        grasp_rule: GraspRule | None = None,
+        physics_substeps: int = 1,
+    ) -> None:
+        self.plant = plant
+        self.controller = controller
+        self.observer = observer
+        self.sensor = sensor
+        self.trajectory = trajectory
+        self.grasp_rule = grasp_rule
+        self.physics_substeps = physics_substeps
+        self.model = controller.model
+        params = plant.params
+        self.control_period = plant.timestep * physics_substeps
+        self._lower = np.concatenate([np.zeros(4), np.full(2, -params.max_joint_torque)])
+        self._upper = np.concatenate([np.full(4, params.max_thrust), np.full(2, params.max_joint_torque)])
+        # controller-side model of the rotor lag: the observer needs the thrust that acts
+        lag = params.motor_time_constant if plant.motor_lag else 0.0
+        self._rotor_estimate = FirstOrderLag(4, lag, self.control_period)
+        self.time = 0.0
+        self.measurement: Measurement | None = None
+        self.grasp_time: float | None = None
+
+    @property
+    def actuator_lower(self) -> np.ndarray:
+        return self._lower
+
+    @property
+    def actuator_upper(self) -> np.ndarray:
+        return self._upper
+
+    def reset(self, q: np.ndarray | None = None, qd: np.ndarray | None = None) -> Measurement:
+        """Start at (q, qd), default: at rest at the reference's start, hover thrust."""
+        if q is None:
+            start = evaluate(self.trajectory, 0.0)
+            q = np.concatenate([start.position, start.attitude, np.zeros(2)])
+        self.plant.reset(q, qd)
+        self.controller.reset()
+        self.observer.reset()
+        self._rotor_estimate.reset(self.plant.applied_thrusts())
+        self.time = 0.0
+        self.grasp_time = None
+        true_q, true_qd = self.plant.state()
+        self.measurement = self.sensor.reset(true_q, true_qd)
+        return self.measurement
+
+    def step(self, correction: np.ndarray | None = None, command: np.ndarray | None = None) -> StepRecord:
+        """Advance one control period; returns what happened at its start."""
+        reference = evaluate(self.trajectory, self.time)
+        measurement = self.measurement
+        baseline = self.controller.compute(reference, measurement, self.observer.generalized_estimate).as_vector()
+        if command is not None:
+            applied = np.clip(command, self._lower, self._upper)
+        elif correction is not None:
+            applied = np.clip(baseline + correction, self._lower, self._upper)
+        else:
+            applied = baseline
+        thrusts_acting = self._rotor_estimate.value.copy()
+        self._rotor_estimate.update(applied[0:4])
+        eta = self.model.generalized_force(measurement.q, thrusts_acting, applied[4:6])
+        self.observer.update(measurement, eta)
+
+        self.plant.set_command(applied[0:4], applied[4:6])
+        self.plant.step(self.physics_substeps)
+        self.time += self.control_period
+        if self.grasp_rule is not None and self.grasp_time is None and self.time >= self.grasp_rule.earliest:
+            if self.plant.gripper_to_object_distance() <= self.grasp_rule.tolerance:
+                self.plant.grasp()
+                self.grasp_time = self.time
+        true_q, true_qd = self.plant.state()
+        self.measurement = self.sensor.measure(true_q, true_qd)
+        return StepRecord(self.time - self.control_period, reference, measurement, baseline, applied)

@@ -1,0 +1,169 @@
+"""The paper's hierarchical two-loop model-based controller (§4, §6; SPEC §5).
+
+Outer loop: position PID with feedforward -> force f0 on the vehicle -> total thrust
+f_z and joint references (alpha_des, beta_des). Inner loop: attitude and joint PID ->
+desired generalized forces eta_phi, eta_delta. Allocation: rotor thrusts and servo
+torques, saturated. Works on measurements only and imports no simulator: ``model`` is
+any object with ``mass_matrix``, ``coriolis_matrix``, ``gravity_vector``,
+``rotations``, ``rotational_axes`` and ``params`` (the reference model or the fast one).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from odquad_gym.control.config import ControllerConfig
+from odquad_gym.control.filters import StateVariableDifferentiator
+from odquad_gym.sensors import Measurement
+from odquad_gym.rotations import euler_rate_matrix
+from odquad_gym.trajectories import Reference
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Wrap to [-pi, pi): yaw errors across the +-pi seam stay small."""
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass
+class ActuatorCommand:
+    """Rotor thrusts (N, 4) and gimbal servo torques (N m, 2)."""
+
+    thrusts: np.ndarray
+    joint_torques: np.ndarray
+
+    def as_vector(self) -> np.ndarray:
+        return np.concatenate([self.thrusts, self.joint_torques])
+
+    @classmethod
+    def from_vector(cls, vector: np.ndarray) -> ActuatorCommand:
+        return cls(np.array(vector[0:4], dtype=float), np.array(vector[4:6], dtype=float))
+
+
+class TwoLoopController:
+    """SPEC §5 at a fixed control period ``dt`` (s)."""
+
+    def __init__(self, model, config: ControllerConfig | None = None, dt: float = 1e-3) -> None:
+        self.model = model
+        self.params = model.params
+        self.config = config if config is not None else ControllerConfig.default()
+        self.dt = dt
+        cfg = self.config
+        self._kp = np.concatenate([cfg.position.kp, cfg.attitude.kp, cfg.joints.kp])
+        self._kd = np.concatenate([cfg.position.kd, cfg.attitude.kd, cfg.joints.kd])
+        self._ki = np.concatenate([cfg.position.ki, cfg.attitude.ki, cfg.joints.ki])
+        self._integral_limit = np.concatenate([
+            np.full(3, cfg.integral_limit_position),
+            np.full(3, cfg.integral_limit_attitude),
+            np.full(2, cfg.integral_limit_joints),
+        ])
+        self._joint_reference_limit = self.params.joint_limit - cfg.joint_reference_margin
+        self._filter = StateVariableDifferentiator(2, cfg.filter_natural_frequency, cfg.filter_damping, dt)
+        self._allocation_inverse = self.params.allocation_inverse
+        self.integral = np.zeros(8)
+        # diagnostics of the last step, for logs and observations
+        self.joint_reference_raw = np.zeros(2)
+        self.joint_reference = np.zeros(2)
+        self.force_world = np.zeros(3)
+        self.desired_generalized_force = np.zeros(8)
+        self._started = False
+
+    def reset(self) -> None:
+        """Clear integrators; the joint filter starts at the first step's reference."""
+        self.integral[:] = 0.0
+        self._started = False
+
+    def compute(
+        self,
+        reference: Reference,
+        measurement: Measurement,
+        external_generalized_force: np.ndarray | None = None,
+    ) -> ActuatorCommand:
+        """One control step. ``external_generalized_force`` is J_C^T h_C estimated (8,)."""
+        cfg = self.config
+        q, qd = measurement.q, measurement.qd
+        compensation = (
+            external_generalized_force
+            if cfg.wrench_compensation and external_generalized_force is not None
+            else np.zeros(8)
+        )
+        mass = self.model.mass_matrix(q)
+        bias = self.model.gravity_vector(q)
+        if cfg.coriolis:
+            bias = bias + self.model.coriolis_matrix(q, qd) @ qd
+
+        # --- outer loop: position (and attitude feedforward into f0), eq. (18)-(20)
+        error = np.empty(8)
+        error_rate = np.empty(8)
+        error[0:3] = reference.position - q[0:3]
+        error[3:6] = wrap_angle(reference.attitude - q[3:6])
+        error_rate[0:3] = reference.velocity - qd[0:3]
+        error_rate[3:6] = reference.attitude_rate - qd[3:6]
+        gamma = np.empty(8)
+        gamma[0:3] = reference.acceleration
+        gamma[3:6] = reference.attitude_acceleration
+        # integrate before using, so each loop sees the same error sample
+        self.integral[0:6] += error[0:6] * self.dt
+        force = mass[0:3, 0:3] @ self._pid(gamma, error, error_rate, 0, 3) + mass[0:3, 3:6] @ self._pid(
+            gamma, error, error_rate, 3, 6
+        )
+        force += bias[0:3] - compensation[0:3]
+        self.force_world = force
+
+        # --- joint references from the force direction, eq. (21)-(26)
+        rotation0, _, rotation2 = self.model.rotations(q)
+        force_platform = rotation0.T @ force
+        thrust_total = float(np.linalg.norm(force))
+        safe_thrust = max(thrust_total, 1e-6)
+        raw = np.array([
+            np.arctan2(-force_platform[1], force_platform[2]),
+            np.arcsin(np.clip(force_platform[0] / safe_thrust, -1.0, 1.0)),
+        ])
+        self.joint_reference_raw = np.clip(raw, -self._joint_reference_limit, self._joint_reference_limit)
+        if not self._started:
+            self._filter.reset(self.joint_reference_raw)
+            self._started = True
+        joint_ref, joint_ref_rate, joint_ref_acc = self._filter.update(self.joint_reference_raw)
+        self.joint_reference = joint_ref
+
+        # --- inner loop: attitude and joints, eq. (27)-(29)
+        error[6:8] = joint_ref - q[6:8]
+        error_rate[6:8] = joint_ref_rate - qd[6:8]
+        gamma[6:8] = joint_ref_acc
+        self.integral[6:8] += error[6:8] * self.dt
+        if cfg.anti_windup:
+            np.clip(self.integral, -self._integral_limit, self._integral_limit, out=self.integral)
+        gamma_full = gamma + self._kd * error_rate + self._kp * error + self._ki * self.integral
+        desired = mass @ gamma_full + bias - compensation
+        desired[0:3] = force
+        self.desired_generalized_force = desired
+
+        # --- allocation, SPEC §5 step 6
+        return self.allocate(q, thrust_total, desired[3:6], desired[6:8], rotation2)
+
+    def _pid(self, gamma: np.ndarray, error: np.ndarray, error_rate: np.ndarray, start: int, stop: int) -> np.ndarray:
+        window = slice(start, stop)
+        return (
+            gamma[window]
+            + self._kd[window] * error_rate[window]
+            + self._kp[window] * error[window]
+            + self._ki[window] * self.integral[window]
+        )
+
+    def allocate(
+        self, q: np.ndarray, thrust_total: float, eta_attitude: np.ndarray, eta_joints: np.ndarray,
+        rotation2: np.ndarray | None = None,
+    ) -> ActuatorCommand:
+        """mu_w = T^-T eta_phi; tau_c = eta_delta - [x0, y1]^T mu_w; sigma = N^-1 [f_z; R2^T mu_w]."""
+        if rotation2 is None:
+            rotation2 = self.model.rotations(q)[2]
+        moment_world = np.linalg.solve(euler_rate_matrix(q[3:6]).T, eta_attitude)
+        axes = self.model.rotational_axes(q)
+        torques = eta_joints - axes[6:8] @ moment_world
+        moment_rotor = rotation2.T @ moment_world
+        thrusts = self._allocation_inverse @ np.concatenate([[thrust_total], moment_rotor])
+        return ActuatorCommand(
+            np.clip(thrusts, 0.0, self.params.max_thrust),
+            np.clip(torques, -self.params.max_joint_torque, self.params.max_joint_torque),
+        )

@@ -1,0 +1,198 @@
+"""Shared machinery of the paper's case studies (§7): build, run, log, measure, plot."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from odquad_gym.closed_loop import ClosedLoop, GraspRule
+from odquad_gym.control import ControllerConfig, MomentumObserver, TwoLoopController
+from odquad_gym.model import ODQuadModel
+from odquad_gym.params import ODQuadParams
+from odquad_gym.plant import ODQuadPlant, SceneGeometry
+from odquad_gym.sensors import SensorModel, SensorNoise
+
+SETTLE_TIME = 3.0  # s: metrics ignore the first seconds, as the issue asks
+
+
+@dataclass
+class RunLog:
+    """Per-control-step arrays of one run (SI units, true values unless named *_meas)."""
+
+    time: list = field(default_factory=list)
+    q: list = field(default_factory=list)
+    q_ref: list = field(default_factory=list)  # [p_d, phi_d, delta_d(filtered)]
+    joint_ref_raw: list = field(default_factory=list)
+    thrusts: list = field(default_factory=list)
+    joint_torques: list = field(default_factory=list)
+    wrench_true: list = field(default_factory=list)
+    wrench_est: list = field(default_factory=list)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {name: np.asarray(value) for name, value in self.__dict__.items()}
+
+
+def build_loop(
+    trajectory,
+    seed: int,
+    compensation: bool = True,
+    scene: SceneGeometry | None = None,
+    grasp_rule: GraspRule | None = None,
+    noise: SensorNoise | None = None,
+    controller_config: ControllerConfig | None = None,
+    model=None,
+) -> ClosedLoop:
+    params = ODQuadParams.default()
+    plant = ODQuadPlant(params, scene if scene is not None else SceneGeometry())
+    model = model if model is not None else ODQuadModel(params)
+    config = controller_config if controller_config is not None else ControllerConfig.default()
+    config = config.replace(wrench_compensation=compensation)
+    dt = plant.timestep
+    controller = TwoLoopController(model, config, dt)
+    observer = MomentumObserver(model, config.observer, dt)
+    sensor = SensorModel(noise if noise is not None else SensorNoise(), dt, np.random.default_rng(seed))
+    return ClosedLoop(plant, controller, observer, sensor, trajectory, grasp_rule=grasp_rule)
+
+
+def run(loop: ClosedLoop, duration: float) -> tuple[RunLog, float]:
+    """Run the closed loop for ``duration`` s; returns the log and the wall time (s)."""
+    loop.reset()
+    log = RunLog()
+    steps = int(round(duration / loop.control_period))
+    start = time.perf_counter()
+    for _ in range(steps):
+        record = loop.step()
+        q, _ = loop.plant.state()
+        ref = record.reference
+        log.time.append(loop.time)
+        log.q.append(q)
+        log.q_ref.append(np.concatenate([ref.position, ref.attitude, loop.controller.joint_reference]))
+        log.joint_ref_raw.append(loop.controller.joint_reference_raw.copy())
+        log.thrusts.append(record.applied[0:4])
+        log.joint_torques.append(record.applied[4:6])
+        log.wrench_true.append(loop.plant.contact_wrench())
+        log.wrench_est.append(loop.observer.wrench.copy())
+    return log, time.perf_counter() - start
+
+
+def tracking_metrics(log: RunLog, settle: float = SETTLE_TIME) -> dict[str, list[float]]:
+    data = log.arrays()
+    keep = data["time"] >= settle
+    error = data["q_ref"][keep] - data["q"][keep]
+    error[:, 3:6] = (error[:, 3:6] + np.pi) % (2 * np.pi) - np.pi
+    return {
+        "max_pos_err_mm": (1e3 * np.abs(error[:, 0:3]).max(axis=0)).tolist(),
+        "rms_pos_err_mm": (1e3 * np.sqrt((error[:, 0:3] ** 2).mean(axis=0))).tolist(),
+        "max_att_err_deg": np.degrees(np.abs(error[:, 3:6]).max(axis=0)).tolist(),
+        "max_joint_err_deg": np.degrees(np.abs(error[:, 6:8]).max(axis=0)).tolist(),
+    }
+
+
+def write_metrics(out: Path, metrics: dict) -> Path:
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "metrics.json"
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(metrics, indent=2))
+    tmp.replace(path)
+    return path
+
+
+def base_parser(description: str, default_duration: float) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--out", type=Path, required=True, help="folder for metrics.json and the figures")
+    parser.add_argument("--duration", type=float, default=default_duration, help="simulated seconds")
+    parser.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
+    parser.add_argument("--no-compensation", action="store_true", help="ablation: no wrench compensation")
+    parser.add_argument("--no-figures", action="store_true", help="write metrics.json only")
+    return parser
+
+
+# ------------------------------------------------------------------ figures
+def _axes_grid(rows: int, title: str):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(rows, 1, figsize=(8, 2.4 * rows), sharex=True, squeeze=False)
+    figure.suptitle(title)
+    return figure, axes[:, 0]
+
+
+def _save(figure, path: Path) -> None:
+    figure.tight_layout()
+    figure.savefig(path, dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(figure)
+
+
+def plot_reference(log: RunLog, path: Path, title: str) -> None:
+    data = log.arrays()
+    figure, axes = _axes_grid(2, title)
+    for k, name in enumerate("xyz"):
+        axes[0].plot(data["time"], data["q_ref"][:, k], label=name)
+    axes[0].set_ylabel("desired position [m]")
+    for k, name in enumerate(("roll", "pitch", "yaw")):
+        axes[1].plot(data["time"], np.degrees(data["q_ref"][:, 3 + k]), label=name)
+    axes[1].set_ylabel("desired orientation [deg]")
+    axes[1].set_xlabel("time [s]")
+    for ax in axes:
+        ax.legend(loc="upper right")
+        ax.grid(alpha=0.3)
+    _save(figure, path)
+
+
+def plot_tracking_errors(log: RunLog, path: Path, title: str) -> None:
+    data = log.arrays()
+    error = data["q_ref"] - data["q"]
+    figure, axes = _axes_grid(2, title)
+    for k, name in enumerate("xyz"):
+        axes[0].plot(data["time"], 1e3 * error[:, k], label=f"e_{name}")
+    axes[0].set_ylabel("position error [mm]")
+    for k, name in enumerate(("roll", "pitch", "yaw")):
+        axes[1].plot(data["time"], np.degrees(error[:, 3 + k]), label=f"e_{name}")
+    axes[1].set_ylabel("orientation error [deg]")
+    axes[1].set_xlabel("time [s]")
+    for ax in axes:
+        ax.legend(loc="upper right")
+        ax.grid(alpha=0.3)
+    _save(figure, path)
+
+
+def plot_joints(log: RunLog, path: Path, title: str) -> None:
+    data = log.arrays()
+    error = data["q_ref"][:, 6:8] - data["q"][:, 6:8]
+    figure, axes = _axes_grid(2, title)
+    for k, name in enumerate(("alpha", "beta")):
+        axes[0].plot(data["time"], np.degrees(error[:, k]), label=f"{name}_des - {name}")
+        axes[1].plot(data["time"], data["joint_torques"][:, k], label=f"tau_{name}")
+    axes[0].set_ylabel("joint error [deg]")
+    axes[1].set_ylabel("servo torque [N m]")
+    axes[1].set_xlabel("time [s]")
+    for ax in axes:
+        ax.legend(loc="upper right")
+        ax.grid(alpha=0.3)
+    _save(figure, path)
+
+
+def plot_wrench(log: RunLog, path: Path, title: str) -> None:
+    data = log.arrays()
+    figure, axes = _axes_grid(2, title)
+    for k, name in enumerate("xyz"):
+        line = axes[0].plot(data["time"], data["wrench_est"][:, k], label=f"estimated f_{name}")[0]
+        axes[0].plot(data["time"], data["wrench_true"][:, k], "--", color=line.get_color(), label=f"true f_{name}")
+        line = axes[1].plot(data["time"], data["wrench_est"][:, 3 + k], label=f"estimated mu_{name}")[0]
+        axes[1].plot(data["time"], data["wrench_true"][:, 3 + k], "--", color=line.get_color(), label=f"true mu_{name}")
+    axes[0].set_ylabel("contact force [N]")
+    axes[1].set_ylabel("contact moment [N m]")
+    axes[1].set_xlabel("time [s]")
+    for ax in axes:
+        ax.legend(loc="upper right", ncol=3, fontsize=7)
+        ax.grid(alpha=0.3)
+    _save(figure, path)
