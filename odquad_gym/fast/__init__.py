@@ -14,6 +14,8 @@ from odquad_gym.fast.model_kernels import (
     make_work,
     mass_matrix_into,
     pack_params,
+    rotational_axes_into,
+    rotations_into,
     warm_up,
 )
 
@@ -31,5 +33,7 @@ __all__ = [
     "make_work",
     "mass_matrix_into",
     "pack_params",
+    "rotational_axes_into",
+    "rotations_into",
     "warm_up",
 ]

@@ -407,6 +407,34 @@ def contact_jacobian_into(q, params, out):
 
 
 @njit(cache=True, fastmath=False)
+def rotations_into(q, out):
+    """R0, R1, R2 into out (3, 3, 3)."""
+    r0, _ = _platform_rotation(q)
+    r1, r2 = _joint_rotations(r0, q[6], q[7])
+    for i in range(3):
+        for j in range(3):
+            out[0, i, j] = r0[3 * i + j]
+            out[1, i, j] = r1[3 * i + j]
+            out[2, i, j] = r2[3 * i + j]
+
+
+@njit(cache=True, fastmath=False)
+def rotational_axes_into(q, out):
+    """World axes a_k (8, 3) into out; rows 0-2 (positions) are zero, as in the reference."""
+    r0, pitch_axis = _platform_rotation(q)
+    r1, _ = _joint_rotations(r0, q[6], q[7])
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = 0.0
+        out[3, i] = r0[3 * i]
+        out[4, i] = pitch_axis[i]
+        out[5, i] = 0.0
+        out[6, i] = r0[3 * i]
+        out[7, i] = r1[3 * i + 1]
+    out[5, 2] = 1.0
+
+
+@njit(cache=True, fastmath=False)
 def generalized_force_into(q, thrusts, joint_torques, params, out):
     """eta (8,) of rotor thrusts sigma (4,) and servo torques tau_c (2,) into out."""
     arm, drag = params[P_ARM], params[P_DRAG]
@@ -440,6 +468,8 @@ PUBLIC_KERNELS = (
     dynamics_terms_into,
     contact_jacobian_into,
     generalized_force_into,
+    rotations_into,
+    rotational_axes_into,
 )
 
 
@@ -457,7 +487,7 @@ class FastODQuadModel:
 
     Methods named like the reference's return fresh arrays of the same shapes.
     :meth:`dynamics_terms` instead returns views of buffers owned by the instance,
-    overwritten by its next call. One instance shares one scratch vector, so use one
+    overwritten by its next call. One instance shares one scratch array, so use one
     instance per thread.
     """
 
@@ -509,6 +539,26 @@ class FastODQuadModel:
         contact_jacobian_into(_vector(q, N_COORDS, "q"), self.packed_params, out)
         return out
 
+    def rotations(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """R0, R1, R2: world orientation of platform, mobile frame, rotor frame."""
+        out = np.empty((N_BODIES, 3, 3))
+        rotations_into(_vector(q, N_COORDS, "q"), out)
+        return out[0], out[1], out[2]
+
+    def rotational_axes(self, q: np.ndarray) -> np.ndarray:
+        """World axes a_k of the rotational coordinates, shape (8, 3); rows 0-2 are zero."""
+        out = np.empty((N_COORDS, 3))
+        rotational_axes_into(_vector(q, N_COORDS, "q"), out)
+        return out
+
+    def forward_dynamics(self, q: np.ndarray, qd: np.ndarray, generalized_force: np.ndarray) -> np.ndarray:
+        """qdd from M qdd + C qd + g = generalized_force."""
+        qd = _vector(qd, N_COORDS, "qd")
+        mass, coriolis, gravity = self.dynamics_terms(q, qd)
+        return np.linalg.solve(
+            mass, _vector(generalized_force, N_COORDS, "generalized_force") - coriolis @ qd - gravity
+        )
+
     def allocation_matrix(self) -> np.ndarray:
         return self.params.allocation_matrix
 
@@ -537,4 +587,6 @@ def warm_up() -> float:
     model.dynamics_terms(q, qd)
     model.contact_jacobian(q)
     model.generalized_force(q, np.zeros(N_ROTORS), np.zeros(N_JOINTS))
+    model.rotations(q)
+    model.rotational_axes(q)
     return time.perf_counter() - start

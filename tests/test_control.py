@@ -1,0 +1,101 @@
+"""The paper's baseline on the MuJoCo plant: controller, observer, allocation, filters."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from odquad_gym.control import ControllerConfig, TwoLoopController
+from odquad_gym.control.config import DEFAULT_CONTROLLER_FILE
+from odquad_gym.control.filters import StateVariableDifferentiator
+from odquad_gym.plant import SceneGeometry
+from odquad_gym.scenarios import free_motion, grasp_transport
+from odquad_gym.scenarios.common import build_loop, run, tracking_metrics
+from odquad_gym.trajectories import Hover
+from tests.conftest import random_state
+
+
+def test_paper_gains_are_the_default():
+    config = ControllerConfig.default()
+    assert config.position.kp.tolist() == [25, 25, 25] and config.position.ki.tolist() == [0.025] * 3
+    assert config.attitude.kd.tolist() == [25.5, 25.5, 8.5]
+    assert config.joints.ki.tolist() == [150, 150]
+    assert config.observer.gains.tolist() == [1000, 1000, 1000, 400, 400, 35, 200, 200]
+    assert config.coriolis is False and config.wrench_compensation is True
+
+
+def test_allocation_reproduces_the_commanded_generalized_force(model, params):
+    """allocate() inverts the actuator map: from eta of feasible thrusts/torques, the same thrusts/torques."""
+    controller = TwoLoopController(model, ControllerConfig.default())
+    rng = np.random.default_rng(20)
+    for _ in range(100):
+        q, _ = random_state(rng)
+        thrusts = rng.uniform(1.0, params.max_thrust - 1.0, 4)
+        torques = rng.uniform(-0.8, 0.8, 2) * params.max_joint_torque
+        eta = model.generalized_force(q, thrusts, torques)
+        command = controller.allocate(q, float(np.linalg.norm(eta[0:3])), eta[3:6], eta[6:8])
+        assert np.allclose(command.thrusts, thrusts, atol=1e-10)
+        assert np.allclose(command.joint_torques, torques, atol=1e-10)
+
+
+def test_state_variable_filter_tracks_a_ramp_and_its_derivatives():
+    dt = 1e-3
+    filt = StateVariableDifferentiator(1, 40.0, 0.8, dt)
+    filt.reset(np.zeros(1))
+    slope = 0.3
+    for k in range(3000):
+        value, rate, acceleration = filt.update(np.array([slope * k * dt]))
+    assert rate[0] == pytest.approx(slope, rel=1e-6)
+    # the zero-order hold of a ramp leaves a small sampled bias (-0.0053 * slope per s here)
+    assert acceleration[0] == pytest.approx(0.0, abs=0.01 * slope)
+
+
+def test_closed_loop_holds_hover_under_noise():
+    loop = build_loop(Hover(np.array([0.3, -0.2, 1.5])), seed=3, scene=SceneGeometry(with_object=False))
+    log, _ = run(loop, 3.0)
+    metrics = tracking_metrics(log, settle=1.0)
+    assert max(metrics["max_pos_err_mm"]) < 10.0
+    assert max(metrics["max_att_err_deg"]) < 2.0
+
+
+def test_observer_estimates_a_constant_external_force_within_2_percent():
+    force = np.array([1.5, -1.0, -4.0])  # N, at the platform CoM
+    loop = build_loop(Hover(np.array([0.0, 0.0, 1.5])), seed=4, scene=SceneGeometry(with_object=False))
+    loop.reset()
+    loop.plant.set_platform_disturbance(force)
+    estimates = []
+    for k in range(3000):
+        loop.step()
+        if k >= 2000:
+            estimates.append(loop.observer.wrench[0:3].copy())
+    estimate = np.mean(estimates, axis=0)
+    assert np.linalg.norm(estimate - force) <= 0.02 * np.linalg.norm(force)
+
+
+def test_bad_controller_file_names_the_key(tmp_path):
+    data = yaml.safe_load(DEFAULT_CONTROLLER_FILE.read_text())
+    data["gains"]["position"]["kp"] = [25, 25]
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match="gains.position.kp"):
+        ControllerConfig.from_yaml(path)
+    data = yaml.safe_load(DEFAULT_CONTROLLER_FILE.read_text())
+    data["observer"]["gainz"] = 3
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match="gainz"):
+        ControllerConfig.from_yaml(path)
+
+
+def test_free_motion_scenario_runs_short(tmp_path):
+    free_motion.main(["--out", str(tmp_path), "--duration", "4"])
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert len(metrics["max_pos_err_mm"]) == 3 and max(metrics["max_pos_err_mm"]) < 10.0
+    assert (tmp_path / "fig4_tracking_errors.png").stat().st_size > 10_000
+
+
+def test_grasp_transport_scenario_runs_short(tmp_path):
+    grasp_transport.main(["--out", str(tmp_path), "--duration", "4", "--no-figures"])
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["load_mass_kg"] == 0.5 and metrics["grasp_time_s"] is None  # 4 s is before the grasp
+    assert len(metrics["max_att_err_deg"]) == 3
