@@ -169,7 +169,8 @@ class ODQuadPlant:
             raise PlantInstabilityError(self.warning_summary())
 
     def _warning_count(self) -> int:
-        return int(sum(w.number for w in self.data.warning))
+        # the vectorised view: iterating the warning structs costs ~250 us per step
+        return int(self.data.warning.number.sum())
 
     def warning_summary(self) -> str:
         names = [w.name for w in mujoco.mjtWarning]

@@ -12,7 +12,7 @@ import numpy as np
 
 from odquad_gym.closed_loop import ClosedLoop, GraspRule
 from odquad_gym.control import ControllerConfig, MomentumObserver, TwoLoopController
-from odquad_gym.model import ODQuadModel
+from odquad_gym.fast import FastODQuadModel
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import ODQuadPlant, SceneGeometry
 from odquad_gym.sensors import SensorModel, SensorNoise
@@ -49,7 +49,8 @@ def build_loop(
 ) -> ClosedLoop:
     params = ODQuadParams.default()
     plant = ODQuadPlant(params, scene if scene is not None else SceneGeometry())
-    model = model if model is not None else ODQuadModel(params)
+    # the compiled model is tested equal to odquad_gym.model.ODQuadModel to 1e-12
+    model = model if model is not None else FastODQuadModel(params)
     config = controller_config if controller_config is not None else ControllerConfig.default()
     config = config.replace(wrench_compensation=compensation)
     dt = plant.timestep
