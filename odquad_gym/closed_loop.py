@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from odquad_gym.control import ActuatorCommand, MomentumObserver, TwoLoopController
+from odquad_gym.control import MomentumObserver, TwoLoopController
 from odquad_gym.control.filters import FirstOrderLag
 from odquad_gym.plant import ODQuadPlant
 from odquad_gym.sensors import Measurement, SensorModel
@@ -112,10 +112,14 @@ class ClosedLoop:
         self.plant.set_command(applied[0:4], applied[4:6])
         self.plant.step(self.physics_substeps)
         self.time += self.control_period
-        if self.grasp_rule is not None and self.grasp_time is None and self.time >= self.grasp_rule.earliest:
-            if self.plant.gripper_to_object_distance() <= self.grasp_rule.tolerance:
-                self.plant.grasp()
-                self.grasp_time = self.time
+        if (
+            self.grasp_rule is not None
+            and self.grasp_time is None
+            and self.time >= self.grasp_rule.earliest
+            and self.plant.gripper_to_object_distance() <= self.grasp_rule.tolerance
+        ):
+            self.plant.grasp()
+            self.grasp_time = self.time
         true_q, true_qd = self.plant.state()
         self.measurement = self.sensor.measure(true_q, true_qd)
         return StepRecord(self.time - self.control_period, reference, measurement, baseline, applied)

@@ -16,8 +16,8 @@ import numpy as np
 
 from odquad_gym.control.config import ControllerConfig
 from odquad_gym.control.filters import StateVariableDifferentiator
-from odquad_gym.sensors import Measurement
 from odquad_gym.rotations import euler_rate_matrix
+from odquad_gym.sensors import Measurement
 from odquad_gym.trajectories import Reference
 
 

@@ -11,7 +11,14 @@ import sys
 
 from odquad_gym.plant import SceneGeometry
 from odquad_gym.scenarios.common import (
-    base_parser, build_loop, plot_joints, plot_reference, plot_tracking_errors, run, tracking_metrics, write_metrics,
+    base_parser,
+    build_loop,
+    plot_joints,
+    plot_reference,
+    plot_tracking_errors,
+    run,
+    tracking_metrics,
+    write_metrics,
 )
 from odquad_gym.trajectories import free_motion_trajectory
 

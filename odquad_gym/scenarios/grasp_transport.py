@@ -20,12 +20,20 @@ import sys
 import numpy as np
 
 from odquad_gym.closed_loop import GraspRule
+from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import SceneGeometry
 from odquad_gym.scenarios.common import (
-    SETTLE_TIME, base_parser, build_loop, plot_joints, plot_reference, plot_tracking_errors, plot_wrench, run,
-    tracking_metrics, write_metrics,
+    SETTLE_TIME,
+    base_parser,
+    build_loop,
+    plot_joints,
+    plot_reference,
+    plot_tracking_errors,
+    plot_wrench,
+    run,
+    tracking_metrics,
+    write_metrics,
 )
-from odquad_gym.params import ODQuadParams
 from odquad_gym.trajectories import grasp_transport_trajectory
 
 PAPER = {
