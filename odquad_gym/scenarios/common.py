@@ -182,18 +182,31 @@ def plot_joints(log: RunLog, path: Path, title: str) -> None:
     _save(figure, path)
 
 
-def plot_wrench(log: RunLog, path: Path, title: str) -> None:
+def _moving_average(signal: np.ndarray, width: int) -> np.ndarray:
+    """Trailing mean over ``width`` samples (shorter at the start), no edge artefacts."""
+    total = np.cumsum(np.vstack([np.zeros((1, signal.shape[1])), signal]), axis=0)
+    index = np.arange(1, signal.shape[0] + 1)
+    start = np.maximum(index - width, 0)
+    return (total[index] - total[start]) / (index - start)[:, None]
+
+
+def plot_wrench(log: RunLog, path: Path, title: str, smoothing_s: float = 0.1) -> None:
+    """Estimate raw (faint), its moving average over ``smoothing_s`` (solid), the weld's true wrench (dashed)."""
     data = log.arrays()
+    width = max(1, int(round(smoothing_s / (data["time"][1] - data["time"][0]))))
+    smooth = _moving_average(data["wrench_est"], width)
     figure, axes = _axes_grid(2, title)
-    for k, name in enumerate("xyz"):
-        line = axes[0].plot(data["time"], data["wrench_est"][:, k], label=f"estimated f_{name}")[0]
-        axes[0].plot(data["time"], data["wrench_true"][:, k], "--", color=line.get_color(), label=f"true f_{name}")
-        line = axes[1].plot(data["time"], data["wrench_est"][:, 3 + k], label=f"estimated mu_{name}")[0]
-        axes[1].plot(data["time"], data["wrench_true"][:, 3 + k], "--", color=line.get_color(), label=f"true mu_{name}")
+    for row, (offset, symbol) in enumerate(((0, "f"), (3, "mu"))):
+        for k, name in enumerate("xyz"):
+            column = offset + k
+            line = axes[row].plot(data["time"], smooth[:, column], label=f"estimated {symbol}_{name} ({smoothing_s:g} s mean)")[0]
+            axes[row].plot(data["time"], data["wrench_est"][:, column], color=line.get_color(), alpha=0.12, linewidth=0.5)
+            axes[row].plot(data["time"], data["wrench_true"][:, column], "--", color="k" if k == 2 else line.get_color(),
+                           linewidth=1.0, label=f"true {symbol}_{name}")
     axes[0].set_ylabel("contact force [N]")
     axes[1].set_ylabel("contact moment [N m]")
     axes[1].set_xlabel("time [s]")
     for ax in axes:
-        ax.legend(loc="upper right", ncol=3, fontsize=7)
+        ax.legend(loc="lower left", ncol=3, fontsize=7)
         ax.grid(alpha=0.3)
     _save(figure, path)
