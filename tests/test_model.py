@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from odquad_gym.plant import ODQuadPlant, SceneGeometry
-from odquad_gym.rotations import body_rate_matrix_dot
+from odquad_gym.plant.compare import mujoco_dynamics_terms
 from tests.conftest import random_state
 
 N_STATES = 120
@@ -13,17 +13,6 @@ N_STATES = 120
 @pytest.fixture(scope="module")
 def bare_plant(params):
     return ODQuadPlant(params, SceneGeometry(with_object=False))
-
-
-def _mujoco_terms(plant, q, qd):
-    """MuJoCo's M and bias forces mapped to SPEC coordinates (qvel = A qd)."""
-    plant.set_state(q, qd)
-    a = plant.velocity_map(q)
-    mass = plant.mujoco_mass_matrix()[:8, :8]
-    adot_qd = np.zeros(8)
-    adot_qd[3:6] = body_rate_matrix_dot(q[3:6], qd[3:6]) @ qd[3:6]
-    bias = a.T @ (plant.data.qfrc_bias[:8] + mass @ adot_qd)
-    return a.T @ mass @ a, bias
 
 
 def test_state_round_trip_through_mujoco(bare_plant):
@@ -40,7 +29,7 @@ def test_mass_matrix_equals_mujoco(model, bare_plant):
     worst = 0.0
     for _ in range(N_STATES):
         q, qd = random_state(rng)
-        mass_mj, _ = _mujoco_terms(bare_plant, q, qd)
+        mass_mj, _ = mujoco_dynamics_terms(bare_plant, q, qd)
         worst = max(worst, np.abs(model.mass_matrix(q) - mass_mj).max())
     assert worst <= 1e-9
 
@@ -50,7 +39,7 @@ def test_bias_forces_equal_mujoco(model, bare_plant):
     worst = 0.0
     for _ in range(N_STATES):
         q, qd = random_state(rng)
-        _, bias_mj = _mujoco_terms(bare_plant, q, qd)
+        _, bias_mj = mujoco_dynamics_terms(bare_plant, q, qd)
         worst = max(worst, np.abs(model.coriolis_matrix(q, qd) @ qd + model.gravity_vector(q) - bias_mj).max())
     assert worst <= 1e-9
 
@@ -59,7 +48,7 @@ def test_gravity_vector_equals_mujoco_at_rest(model, bare_plant):
     rng = np.random.default_rng(2)
     for _ in range(N_STATES):
         q, _ = random_state(rng)
-        _, bias_mj = _mujoco_terms(bare_plant, q, np.zeros(8))
+        _, bias_mj = mujoco_dynamics_terms(bare_plant, q, np.zeros(8))
         assert np.abs(model.gravity_vector(q) - bias_mj).max() <= 1e-9
 
 
