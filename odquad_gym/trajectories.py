@@ -126,16 +126,7 @@ def _from_output(output: Any, t: float | None) -> Reference:
         raise ValueError(f"{where}: expected a sequence of 6 arrays {OUTPUT_NAMES}, got {count} elements")
     arrays = []
     for name, value in zip(OUTPUT_NAMES, output):
-        label = f"trajectory output {name!r}{_time_text(t)}"
-        try:
-            array = np.asarray(value, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(f"{label}: expected 3 numbers, got {value!r}") from None
-        if array.shape != (3,):
-            raise ValueError(f"{label}: expected shape (3,), got {array.shape}")
-        if not np.all(np.isfinite(array)):
-            raise ValueError(f"{label}: non-finite values {array.tolist()}")
-        arrays.append(array)
+        arrays.append(_vector(f"trajectory output {name!r}{_time_text(t)}", value))
     return Reference(*arrays)
 
 

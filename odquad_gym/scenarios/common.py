@@ -133,37 +133,32 @@ def _save(figure, path: Path) -> None:
     plt.close(figure)
 
 
-def plot_reference(log: RunLog, path: Path, title: str) -> None:
+def _plot_pose(log: RunLog, values: np.ndarray, path: Path, title: str, quantity: str, prefix: str,
+               position_unit: tuple[str, float]) -> None:
+    """Two panels, positions (x, y, z) over orientations (roll, pitch, yaw), of (n, >=6) ``values``."""
     data = log.arrays()
+    unit, scale = position_unit
     figure, axes = _axes_grid(2, title)
     for k, name in enumerate("xyz"):
-        axes[0].plot(data["time"], data["q_ref"][:, k], label=name)
-    axes[0].set_ylabel("desired position [m]")
+        axes[0].plot(data["time"], scale * values[:, k], label=f"{prefix}{name}")
+    axes[0].set_ylabel(f"{quantity} position [{unit}]")
     for k, name in enumerate(("roll", "pitch", "yaw")):
-        axes[1].plot(data["time"], np.degrees(data["q_ref"][:, 3 + k]), label=name)
-    axes[1].set_ylabel("desired orientation [deg]")
+        axes[1].plot(data["time"], np.degrees(values[:, 3 + k]), label=f"{prefix}{name}")
+    axes[1].set_ylabel(f"{quantity} orientation [deg]")
     axes[1].set_xlabel("time [s]")
     for ax in axes:
         ax.legend(loc="upper right")
         ax.grid(alpha=0.3)
     _save(figure, path)
+
+
+def plot_reference(log: RunLog, path: Path, title: str) -> None:
+    _plot_pose(log, log.arrays()["q_ref"], path, title, "desired", "", ("m", 1.0))
 
 
 def plot_tracking_errors(log: RunLog, path: Path, title: str) -> None:
     data = log.arrays()
-    error = data["q_ref"] - data["q"]
-    figure, axes = _axes_grid(2, title)
-    for k, name in enumerate("xyz"):
-        axes[0].plot(data["time"], 1e3 * error[:, k], label=f"e_{name}")
-    axes[0].set_ylabel("position error [mm]")
-    for k, name in enumerate(("roll", "pitch", "yaw")):
-        axes[1].plot(data["time"], np.degrees(error[:, 3 + k]), label=f"e_{name}")
-    axes[1].set_ylabel("orientation error [deg]")
-    axes[1].set_xlabel("time [s]")
-    for ax in axes:
-        ax.legend(loc="upper right")
-        ax.grid(alpha=0.3)
-    _save(figure, path)
+    _plot_pose(log, data["q_ref"] - data["q"], path, title, "error in", "e_", ("mm", 1e3))
 
 
 def plot_joints(log: RunLog, path: Path, title: str) -> None:
