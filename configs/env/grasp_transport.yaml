@@ -1,0 +1,53 @@
+# ODQuad-GraspTransport-v0: grasp an unknown object and carry it (odquad_gym.tasks.grasp_transport). Units on every line.
+# --- timing
+policy_rate_hz: 50                       # Hz, policy (action) rate; must divide the 1000 Hz control rate
+episode_duration: null                   # s, episode length; null = the trajectory duration (43 s, 2150 steps)
+# --- vehicle, controller, sensors
+motor_lag: true                          # plant models the 20 ms rotor thrust lag
+wrench_compensation: true                # baseline feeds the observer's wrench estimate back
+sensor_noise:                            # white measurement noise (odquad_gym.sensors.SensorNoise)
+  position_std: 0.01                     # m
+  attitude_std: 0.01                     # rad
+  linear_velocity_std: 0.01              # m/s
+  angular_velocity_std: 0.01             # rad/s
+  joint_angle_std: 0.001                 # rad
+  joint_rate_cutoff_hz: 50.0             # Hz, joint-rate numerical filter cut-off
+# --- actions
+residual_scale: 0.1                      # 1, residual action 1 = 0.1 x (12 N per rotor, 7 N m per servo); (0, 1]
+# --- observation
+lookahead: 0.5                           # s, look-ahead of the reference-offset observation
+observation_clip: 10.0                   # 1, normalized observations are clipped to +-this
+# --- randomization at reset (uniform draws from env.np_random)
+initial_position_offset: 0.05            # m, max |offset| per axis of the initial position from the reference
+initial_attitude_offset_deg: 3.0         # deg, max |offset| per roll/pitch/yaw from the reference
+joint_friction_range: [0.015, 0.025]     # N m s/rad, viscous gimbal friction of the episode (plant only)
+wind_force_max: 0.5                 # N, steady horizontal wind on the platform, magnitude in [0, max]
+gust_force_max: 1.0                 # N, horizontal gust magnitude in [0, max], random heading
+gust_probability: 0.5                    # 1, chance of one gust per episode
+gust_duration: 0.5                       # s, gust length; start uniform over the episode
+# --- reward (terms in info["reward_terms"])
+reward_position_weight: 1.0              # 1, w_pos of w_pos * exp(-|e_p| / s_pos)
+reward_position_scale: 0.1               # m, s_pos
+reward_attitude_weight: 0.5              # 1, w_att of w_att * exp(-|e_att| / s_att)
+reward_attitude_scale_deg: 5.0           # deg, s_att
+reward_joint_weight: 0.25                # 1, w_joint of w_joint * exp(-|e_delta| / s_joint)
+reward_joint_scale_deg: 5.0              # deg, s_joint
+reward_effort_weight: 0.05               # 1, w_effort of -w_effort * mean(((u - u_hover) / span)^2)
+reward_action_rate_weight: 0.05          # 1, w_rate of -w_rate * mean((a_t - a_t-1)^2) / 4
+reward_alive_bonus: 0.1                  # 1, per policy step
+reward_termination_penalty: 0.0          # 1, subtracted on a terminating step
+# --- termination (true state)
+max_position_error: 1.0                  # m, |p_d - p| above this ends the episode
+max_attitude_error_deg: 45.0             # deg, |wrap(phi_d - phi)| above this ends the episode
+min_height: 0.05                         # m, platform origin below this = crash
+terminate_on_collision: true             # vehicle body or rotors touching the ground or the table = crash
+# --- rendering
+render_width: 480                        # px, at most 1280
+render_height: 360                       # px, at most 960
+render_camera: tracking                  # tracking (follows the vehicle) or fixed
+# --- task: grasp and transport
+object_mass_range: [0.2, 1.0]            # kg, object mass (inertia scaled with it)
+object_com_offset_max: [0.03, 0.03, 0.02]  # m, object CoM offset uniform in +-this (object frame)
+object_xy_max: 0.05                      # m, object position on the table shifted by up to this in x and y
+grasp_tolerance: 0.03                    # m, weld when the gripper is this close to the object's top
+grasp_earliest_before: 0.5               # s, grasp allowed from (trajectory grasp time - this) on

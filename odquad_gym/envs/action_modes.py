@@ -1,0 +1,93 @@
+"""How a policy action in [-1, 1]^6 becomes the actuator command of one control period.
+
+Both modes share one interface and one action space, ``Box(-1, 1, (6,), float32)``,
+ordered ``[sigma_1, sigma_2, sigma_3, sigma_4, tau_alpha, tau_beta]`` (rotor thrusts,
+gimbal servo torques; SPEC §4). The actuator range is ``[0, max_thrust]`` N per rotor
+and ``[-max_joint_torque, max_joint_torque]`` N m per servo.
+
+* :class:`ResidualActionMode` (``"residual"``): the baseline two-loop controller runs
+  and the action adds ``action * residual_scale * span`` to its command, ``span`` =
+  ``[max_thrust] * 4 + [max_joint_torque] * 2``; the sum is saturated. An all-zero
+  action passes ``correction=None``: exactly the baseline, bit for bit.
+* :class:`FullActionMode` (``"full"``): the action is the command itself,
+  ``lower + (action + 1) / 2 * (upper - lower)``. The baseline still computes (its
+  output is observed, not applied) and the observer keeps running on what is applied.
+
+:data:`ACTION_MODES` maps the ``action_mode`` argument to a factory.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+ACTION_SIZE = 6
+ACTION_NAMES = ("thrust_1", "thrust_2", "thrust_3", "thrust_4", "torque_alpha", "torque_beta")
+
+
+def action_space() -> spaces.Box:
+    return spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
+
+
+def validate_action(action: Any) -> np.ndarray:
+    """A float64 (6,) copy clipped to [-1, 1]; ValueError on a wrong shape or a non-finite value.
+
+    Finite values outside [-1, 1] are clipped silently (SB3 policies with unsquashed
+    Gaussians produce them all the time).
+    """
+    try:
+        array = np.array(action, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"action: expected {ACTION_SIZE} numbers, got {action!r}") from None
+    if array.shape != (ACTION_SIZE,):
+        raise ValueError(f"action: expected shape ({ACTION_SIZE},), got shape {array.shape}: {array.tolist()}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"action: values must be finite, got {array.tolist()}")
+    return np.clip(array, -1.0, 1.0)
+
+
+class ResidualActionMode:
+    """Correction on top of the baseline: ``action * scale * span``, saturated with it."""
+
+    name = "residual"
+
+    def __init__(self, scale: float, lower: np.ndarray, upper: np.ndarray) -> None:
+        self.scale = float(scale)
+        span = np.maximum(np.abs(lower), np.abs(upper))  # max_thrust (x4), max_joint_torque (x2)
+        self.gain = self.scale * span
+
+    def loop_arguments(self, action: np.ndarray) -> dict[str, np.ndarray | None]:
+        """Keyword arguments of ``ClosedLoop.step`` for the whole policy period."""
+        return {"correction": self.gain * action if np.any(action) else None}
+
+
+class FullActionMode:
+    """The action spans the actuator range affinely; the baseline is not applied."""
+
+    name = "full"
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray) -> None:
+        self.lower = np.array(lower, dtype=float)
+        self.width = np.array(upper, dtype=float) - self.lower
+
+    def loop_arguments(self, action: np.ndarray) -> dict[str, np.ndarray | None]:
+        return {"command": self.lower + 0.5 * (action + 1.0) * self.width}
+
+
+ActionModeFactory = Callable[[dict[str, Any], np.ndarray, np.ndarray], Any]
+
+ACTION_MODES: dict[str, ActionModeFactory] = {
+    "residual": lambda config, lower, upper: ResidualActionMode(config["residual_scale"], lower, upper),
+    "full": lambda config, lower, upper: FullActionMode(lower, upper),
+}
+
+
+def make_action_mode(name: Any, config: dict[str, Any], lower: np.ndarray, upper: np.ndarray):
+    try:
+        factory = ACTION_MODES[name]
+    except (KeyError, TypeError):
+        raise ValueError(f"action_mode: {name!r} is not one of {sorted(ACTION_MODES)}") from None
+    return factory(config, lower, upper)

@@ -1,0 +1,130 @@
+"""What the policy sees: named blocks of *measured* quantities, each divided by a scale.
+
+Everything comes from ``loop.measurement`` (the sensor model's noisy q, qd), the
+controller and the observer, never from ``plant.state()``: a policy trained here can
+run on the vehicle's own estimates. Vectors that depend on the heading are expressed
+in the platform frame with R0 of the *measured* attitude (``R0^T x``), so the blocks
+do not change when the whole task is yawed.
+
+The vector is float32, ``raw / scale`` block by block, then clipped to
+``[-observation_clip, observation_clip]`` (default 10); non-finite values (only after
+a numerical blow-up, which also ends the episode) are replaced by 0 / +-clip first.
+``ObservationLayout.slices[name]`` gives each block's index range and
+``ObservationLayout.split(obs)`` the blocks of a vector; :func:`default_layout` is the
+layout of every ODQuad env (v0), tabulated in :class:`~odquad_gym.envs.odquad_env.ODQuadEnv`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from odquad_gym.control.controller import wrap_angle
+from odquad_gym.params import ODQuadParams
+from odquad_gym.rotations import rpy_to_matrix
+from odquad_gym.trajectories import Reference
+
+
+@dataclass(frozen=True)
+class ObservationBlock:
+    name: str
+    size: int
+    scale: float  # raw value = observation * scale (SI units of ``unit``)
+    unit: str
+    description: str
+
+
+class ObservationLayout:
+    """Blocks laid end to end; ``slices``, ``scales`` and a markdown ``table()``."""
+
+    def __init__(self, blocks: list[ObservationBlock], clip: float = 10.0) -> None:
+        self.blocks = tuple(blocks)
+        self.clip = float(clip)
+        self.slices: dict[str, slice] = {}
+        start = 0
+        for block in self.blocks:
+            if block.name in self.slices:
+                raise ValueError(f"observation block {block.name!r} appears twice")
+            self.slices[block.name] = slice(start, start + block.size)
+            start += block.size
+        self.size = start
+        self.scales = np.concatenate([np.full(b.size, b.scale, dtype=np.float64) for b in self.blocks])
+
+    def pack(self, values: dict[str, np.ndarray]) -> np.ndarray:
+        """Raw SI blocks -> normalized, clipped float32 vector; every block must be given."""
+        missing = sorted(set(self.slices) - set(values))
+        extra = sorted(set(values) - set(self.slices))
+        if missing or extra:
+            raise ValueError(f"observation blocks: missing {missing}, unknown {extra}")
+        raw = np.empty(self.size)
+        for name, window in self.slices.items():
+            raw[window] = values[name]
+        scaled = np.nan_to_num(raw / self.scales, nan=0.0, posinf=self.clip, neginf=-self.clip)
+        return np.clip(scaled, -self.clip, self.clip).astype(np.float32)
+
+    def split(self, observation: np.ndarray) -> dict[str, np.ndarray]:
+        """The normalized blocks of ``observation`` by name (views)."""
+        return {name: observation[window] for name, window in self.slices.items()}
+
+    def table(self) -> str:
+        rows = ["| index | name | size | scale | meaning |", "|---|---|---|---|---|"]
+        for block in self.blocks:
+            window = self.slices[block.name]
+            rows.append(
+                f"| {window.start}-{window.stop - 1} | {block.name} | {block.size} | "
+                f"{block.scale:.4g} {block.unit}".rstrip() + f" | {block.description} |"
+            )
+        return "\n".join(rows)
+
+
+def default_layout(params: ODQuadParams, clip: float = 10.0) -> ObservationLayout:
+    """The v0 layout (44 values)."""
+    limit = params.joint_limit
+    blocks = [
+        ObservationBlock("pos_error", 3, 0.2, "m", "R0^T (p_d - p): position error, platform frame"),
+        ObservationBlock("vel_error", 3, 0.5, "m/s", "R0^T (v_d - v): velocity error, platform frame"),
+        ObservationBlock("att_error", 3, 0.2, "rad", "wrap(phi_d - phi): roll/pitch/yaw error"),
+        ObservationBlock("rate_error", 3, 1.0, "rad/s", "phid_d - phid: Euler-rate error"),
+        ObservationBlock("roll_pitch", 2, 0.5, "rad", "measured roll, pitch (gravity direction)"),
+        ObservationBlock("joint_angles", 2, limit, "rad", "measured gimbal angles alpha, beta"),
+        ObservationBlock("joint_rates", 2, 2.0, "rad/s", "measured (filtered) gimbal rates"),
+        ObservationBlock("joint_reference", 2, limit, "rad", "controller's filtered joint reference"),
+        ObservationBlock("lookahead_pos", 3, 0.3, "m", "R0^T (p_d(t + lookahead) - p_d(t)), platform frame"),
+        ObservationBlock("lookahead_att", 3, 0.2, "rad", "wrap(phi_d(t + lookahead) - phi_d(t))"),
+        ObservationBlock("wrench_force", 3, 10.0, "N", "R0^T f_hat: observer's contact force, platform frame"),
+        ObservationBlock("wrench_moment", 3, 1.0, "N m", "R0^T mu_hat: observer's contact moment, platform frame"),
+        ObservationBlock("baseline_command", 6, 1.0, "", "baseline command mapped to [-1, 1] over the actuator range"),
+        ObservationBlock("previous_action", 6, 1.0, "", "last (clipped) action, zeros after reset"),
+    ]
+    return ObservationLayout(blocks, clip)
+
+
+def observation_values(
+    measurement,
+    reference: Reference,
+    reference_ahead: Reference,
+    joint_reference: np.ndarray,
+    wrench_estimate: np.ndarray,
+    baseline_normalized: np.ndarray,
+    previous_action: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """Raw (SI) blocks of :func:`default_layout` from measured quantities."""
+    q, qd = measurement.q, measurement.qd
+    to_platform = rpy_to_matrix(q[3:6]).T
+    return {
+        "pos_error": to_platform @ (reference.position - q[0:3]),
+        "vel_error": to_platform @ (reference.velocity - qd[0:3]),
+        "att_error": wrap_angle(reference.attitude - q[3:6]),
+        "rate_error": reference.attitude_rate - qd[3:6],
+        "roll_pitch": q[3:5],
+        "joint_angles": q[6:8],
+        "joint_rates": qd[6:8],
+        "joint_reference": joint_reference,
+        "lookahead_pos": to_platform @ (reference_ahead.position - reference.position),
+        "lookahead_att": wrap_angle(reference_ahead.attitude - reference.attitude),
+        "wrench_force": to_platform @ wrench_estimate[0:3],
+        "wrench_moment": to_platform @ wrench_estimate[3:6],
+        "baseline_command": baseline_normalized,
+        "previous_action": previous_action,
+    }

@@ -1,0 +1,321 @@
+"""The ODQuad Gymnasium environment: plant + baseline controller + observer + sensors + task + action mode."""
+
+from __future__ import annotations
+
+# MUJOCO_GL: ``odquad_gym/__init__.py`` (which always runs before this module) sets
+# MUJOCO_GL=egl on a headless Linux machine unless the user set it; MuJoCo reads the
+# variable once, at its first import, which any odquad_gym submodule may trigger.
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from odquad_gym.control.controller import wrap_angle
+from odquad_gym.envs.action_modes import action_space, make_action_mode, validate_action
+from odquad_gym.envs.builder import build_closed_loop, model_backend
+from odquad_gym.envs.env_config import CONTROL_RATE_HZ, load_env_config
+from odquad_gym.envs.observation import default_layout, observation_values
+from odquad_gym.envs.rendering import RENDERERS
+from odquad_gym.envs.reward import REWARD_TERMS, RewardFunction, TrueErrors, termination_reason
+from odquad_gym.params import ODQuadParams
+from odquad_gym.plant import PlantInstabilityError
+from odquad_gym.tasks import TASKS
+from odquad_gym.trajectories import evaluate
+
+VEHICLE_BODIES = ("platform", "mobile_frame", "rotor_frame")
+
+
+def vehicle_collision_geoms(plant) -> np.ndarray:
+    """Ids of the vehicle's colliding geoms (they collide with the ground and the table only)."""
+    model = plant.model
+    bodies = [model.body(name).id for name in VEHICLE_BODIES]
+    return np.flatnonzero(np.isin(model.geom_bodyid, bodies) & (model.geom_contype != 0))
+
+
+class ODQuadEnv(gym.Env):
+    """ODQuad omnidirectional quadrotor (2-axis gimbal, +-25 deg) flying a task with a learned command.
+
+    Registered as ``ODQuad-Hover-v0``, ``ODQuad-Track-v0`` and ``ODQuad-GraspTransport-v0``::
+
+        env = gym.make("ODQuad-GraspTransport-v0", action_mode="residual", trajectory=None,
+                       render_mode=None, **config_overrides)
+
+    **Composition.** One control period (1 kHz) is ``odquad_gym.closed_loop.ClosedLoop``:
+    true state -> sensor model -> measurement -> momentum observer -> two-loop baseline
+    controller (+ residual correction, or the policy's full command) -> saturation ->
+    MuJoCo plant (rotor lag, joint friction, hard stops, wind). The *task*
+    (``odquad_gym.tasks``) draws the reference and the randomization at reset; the *action
+    mode* (``odquad_gym.envs.action_modes``) maps the action to the loop's input; the
+    observation layout, reward and termination are in ``observation.py`` and ``reward.py``.
+
+    **Timing.** Physics and controller at 1 kHz (plant timestep 1e-3 s); the policy acts
+    at ``policy_rate_hz`` (default 50 Hz, must divide 1000). ``env.unwrapped.dt`` is the
+    policy period (0.02 s). The action is held for the ``1000 / policy_rate_hz`` control
+    steps of the period; the baseline controller and the observer run at every one.
+    The wind force is updated at the start of each policy period.
+
+    **Action** ``Box(-1, 1, (6,), float32)``, both modes:
+
+    ======  ===================  ==========================================================
+    index   actuator             residual (default)       /  full
+    ======  ===================  ==========================================================
+    0-3     rotor thrust 1-4     + a * s * 12 N              0 + (a + 1) / 2 * 12 N
+    4-5     servo torque a, b    + a * s * 7 N m            -7 + (a + 1) / 2 * 14 N m
+    ======  ===================  ==========================================================
+
+    ``s`` = ``residual_scale`` (default 0.1). Residual: the correction is added to the
+    baseline command, then saturated to [0, 12] N, [-7, 7] N m; an all-zero action is the
+    baseline bit for bit. Full: the command replaces the baseline (which still computes and
+    is observed). Finite values outside [-1, 1] are clipped; NaN/inf or a shape other than
+    (6,) raise ``ValueError``.
+
+    **Observation** ``Box(-10, 10, (44,), float32)``: measured quantities (never the true
+    state), each block divided by its scale and clipped to +-``observation_clip``. Errors
+    are desired minus measured; "platform frame" is R0^T of the measured attitude.
+    ``env.unwrapped.layout.slices[name]`` gives each range.
+
+    =====  ================  =====  =========  ==================================================
+    index  name              size   scale      meaning
+    =====  ================  =====  =========  ==================================================
+    0-2    pos_error         3      0.2 m      R0^T (p_d - p), platform frame
+    3-5    vel_error         3      0.5 m/s    R0^T (v_d - v), platform frame
+    6-8    att_error         3      0.2 rad    wrap(phi_d - phi), roll/pitch/yaw
+    9-11   rate_error        3      1 rad/s    phid_d - phid (Euler rates)
+    12-13  roll_pitch        2      0.5 rad    measured roll, pitch
+    14-15  joint_angles      2      25 deg     measured gimbal angles alpha, beta
+    16-17  joint_rates       2      2 rad/s    measured (filtered) gimbal rates
+    18-19  joint_reference   2      25 deg     baseline's filtered joint reference (0 at reset)
+    20-22  lookahead_pos     3      0.3 m      R0^T (p_d(t + lookahead) - p_d(t)), lookahead 0.5 s
+    23-25  lookahead_att     3      0.2 rad    wrap(phi_d(t + lookahead) - phi_d(t))
+    26-28  wrench_force      3      10 N       R0^T f_hat, observer's contact-force estimate
+    29-31  wrench_moment     3      1 N m      R0^T mu_hat, observer's moment about the gripper
+    32-37  baseline_command  6      1          baseline command mapped to [-1, 1] over the
+                                               actuator range (hover command at reset)
+    38-43  previous_action   6      1          last clipped action (zeros at reset)
+    =====  ================  =====  =========  ==================================================
+
+    **Reward** (per policy step, TRUE state at its end; weights/scales are config keys;
+    ``reward == sum(info["reward_terms"].values())`` exactly):
+
+    ===========  ===================================================  ===========
+    term         value                                                default max
+    ===========  ===================================================  ===========
+    position     w_pos * exp(-|p_d - p| / s_pos)                      1.0 (s 0.1 m)
+    attitude     w_att * exp(-|wrap(phi_d - phi)| / s_att)            0.5 (s 5 deg)
+    joint        w_joint * exp(-|delta_ref - delta| / s_joint)        0.25 (s 5 deg)
+    effort       -w_effort * mean(((u - u_hover) / span)^2)           0 ... -0.05
+    action_rate  -w_rate * mean((a_t - a_t-1)^2) / 4                  0 ... -0.05
+    alive        alive_bonus                                          0.1
+    termination  -termination_penalty on a terminating step           0
+    ===========  ===================================================  ===========
+
+    u is the applied command averaged over the period, u_hover = [hover thrust x4, 0, 0],
+    span = [12 N x4, 7 N m x2].
+
+    **Episode end.** ``terminated`` (``info["termination_reason"]``, "" otherwise), checked
+    on the true state at the end of every policy step, first match: ``"plant_instability"``
+    (MuJoCo warned; step() then refuses until reset), ``"non_finite_state"``, ``"crash"``
+    (platform z < ``min_height`` 0.05 m), ``"collision"`` (a vehicle collision geom touches
+    the ground or the table; ``terminate_on_collision``), ``"position_error"`` (|p_d - p| >
+    ``max_position_error`` 1 m), ``"attitude_error"`` (|wrap(phi_d - phi)| >
+    ``max_attitude_error_deg`` 45 deg). ``truncated`` only from the time limit: the
+    registry's TimeLimit (``max_episode_steps`` = default duration x policy rate: 500,
+    1000, 2150) and, so that ``episode_duration`` / ``policy_rate_hz`` overrides take
+    effect, the env itself after ``round(episode_duration * policy_rate_hz)`` steps
+    (pass ``max_episode_steps=`` to ``gym.make`` when an override makes episodes longer).
+
+    **info** (every step, SI units, TRUE values unless named): ``pos_error`` (3,) m and
+    ``att_error`` (3,) rad (desired - true, world frame / wrapped RPY), ``joint_error``
+    (2,) rad, ``wrench_true`` (6,) (weld force, moment about the gripper, world; zeros when
+    nothing is grasped), ``wrench_estimate`` (6,) (observer, same convention),
+    ``baseline_action`` (6,) and ``applied_action`` (6,) (last command of the period, N and
+    N m), ``time`` s, ``reward_terms`` dict, ``termination_reason`` str, ``grasped`` bool.
+
+    **Arguments.** ``task``: "hover" | "track" | "grasp_transport" (set by the registry);
+    ``action_mode``: "residual" | "full"; ``trajectory``: None (the task draws one) or any
+    callable ``t -> (p_d, v_d, a_d, phi_d, phid_d, phidd_d)`` of (3,) arrays, validated at
+    reset (``ValueError``); ``render_mode``: None | "rgb_array" (``render()`` returns a
+    (render_height, render_width, 3) uint8 image from camera ``render_camera``) | "human"
+    (mujoco passive viewer); ``**overrides``: any top-level key of ``configs/env/<task>.yaml``
+    (unknown key or out-of-range value -> ``ValueError``). Randomization at reset uses only
+    ``self.np_random`` (``reset(seed=s)`` reproduces an episode): see ``odquad_gym.tasks``.
+
+    **Versions.** v0: first release (44-value observation, 7 reward terms, residual and
+    full action modes, hover / track / grasp-transport tasks).
+    """
+
+    metadata: ClassVar[dict] = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+
+    def __init__(
+        self,
+        task: str = "hover",
+        action_mode: str = "residual",
+        trajectory=None,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        if task not in TASKS:
+            raise ValueError(f"task: {task!r} is not one of {sorted(TASKS)}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']} or None")
+        if trajectory is not None and not callable(trajectory):
+            raise ValueError(f"trajectory: expected None or a callable t -> 6 arrays, got {trajectory!r}")
+        if render_mode is not None:
+            RENDERERS[render_mode].check_available()
+        self.task = TASKS[task]()
+        self.config = load_env_config(task, self.task.schema, overrides, where=f"ODQuad {task!r}")
+        self.task.check_config(self.config)
+        self.user_trajectory = trajectory
+        self.render_mode = render_mode
+        self.params = ODQuadParams.default()
+        self.scene = self.task.scene(self.config)
+        self.loop = build_closed_loop(self.params, self.scene, self.config)
+        self.plant = self.loop.plant
+        self.model_backend = model_backend(self.loop.model)
+        lower, upper = self.loop.actuator_lower, self.loop.actuator_upper
+        self.action_mode = make_action_mode(action_mode, self.config, lower, upper)
+        self.layout = default_layout(self.params, self.config["observation_clip"])
+        clip = self.layout.clip
+        self.observation_space = spaces.Box(-clip, clip, (self.layout.size,), np.float32)
+        self.action_space = action_space()
+        self.reward_function = RewardFunction(self.config, self.params)
+        self.policy_rate_hz = self.config["policy_rate_hz"]
+        self.control_steps_per_action = CONTROL_RATE_HZ // self.policy_rate_hz
+        self.episode_duration = self.task.duration(self.config)
+        self.max_episode_steps = max(1, round(self.episode_duration * self.policy_rate_hz))
+        self.metadata = {**type(self).metadata, "render_fps": self.policy_rate_hz}
+        self._hover_command = np.concatenate([np.full(4, self.params.hover_thrust), np.zeros(2)])
+        self._command_low, self._command_width = lower, upper - lower
+        self._vehicle_geoms = vehicle_collision_geoms(self.plant)
+        self._renderer = None
+        self.episode = None  # EpisodeSetup of the current episode, after reset()
+        self._failed = ""
+
+    @property
+    def dt(self) -> float:
+        """Policy period, s."""
+        return 1.0 / self.policy_rate_hz
+
+    # --------------------------------------------------------------- gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Draw a new episode from ``self.np_random`` (seeded by ``seed``); ``options`` is unused."""
+        super().reset(seed=seed)
+        setup = self.task.sample_episode(self.np_random, self.config, self.params, self.scene, self.user_trajectory)
+        loop = self.loop
+        loop.trajectory = setup.trajectory
+        loop.grasp_rule = setup.grasp_rule
+        loop.sensor.rng = np.random.default_rng(setup.sensor_seed)
+        setup.configure_model(self.plant)
+        loop.reset(setup.initial_q, setup.initial_qd)
+        setup.place_objects(self.plant)
+        self.episode = setup
+        self._failed = ""
+        self._steps = 0
+        self._previous_action = np.zeros(6)
+        self._joint_reference = np.zeros(2)
+        self._baseline = self._hover_command.copy()
+        self._applied = self._hover_command.copy()
+        return self._observation(), self._info(self._true_errors(), dict.fromkeys(REWARD_TERMS, 0.0), "")
+
+    def step(self, action):
+        if self.episode is None:
+            raise RuntimeError("ODQuadEnv: call reset() before step()")
+        if self._failed:
+            raise RuntimeError(f"ODQuadEnv: the episode ended with a plant instability ({self._failed}); call reset()")
+        action = validate_action(action)
+        arguments = self.action_mode.loop_arguments(action)
+        loop = self.loop
+        self.plant.set_platform_disturbance(self.episode.wind.force(loop.time))
+        applied_sum = np.zeros(6)
+        steps_done = 0
+        reason = ""
+        try:
+            for _ in range(self.control_steps_per_action):
+                record = loop.step(**arguments)
+                applied_sum += record.applied
+                steps_done += 1
+                self._baseline, self._applied = record.baseline, record.applied
+        except PlantInstabilityError as error:
+            reason = "plant_instability"
+            self._failed = str(error)
+        self._joint_reference = loop.controller.joint_reference.copy()
+        errors = self._true_errors()
+        reason = reason or termination_reason(errors, self.config)
+        terminated = bool(reason)
+        mean_applied = applied_sum / steps_done if steps_done else self._applied
+        terms = self.reward_function.terms(errors, mean_applied, action, self._previous_action, terminated)
+        reward = float(sum(terms.values()))
+        self._steps += 1
+        truncated = not terminated and self._steps >= self.max_episode_steps
+        self._previous_action = action
+        observation = self._observation()
+        info = self._info(errors, terms, reason)
+        if self.render_mode == "human":
+            self.render()
+        return observation, reward, terminated, truncated, info
+
+    def render(self):
+        if self.render_mode is None:
+            gym.logger.warn("ODQuadEnv.render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
+            return None
+        if self._renderer is None:
+            c = self.config
+            self._renderer = RENDERERS[self.render_mode](
+                self.plant.model, self.plant.data, c["render_width"], c["render_height"], c["render_camera"]
+            )
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------- pickling
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # GL contexts and viewers do not pickle; recreated on render()
+        return state
+
+    # -------------------------------------------------------------- helpers
+    def _true_errors(self) -> TrueErrors:
+        q, qd = self.plant.state()
+        reference = evaluate(self.loop.trajectory, self.loop.time)
+        return TrueErrors(
+            position=reference.position - q[0:3],
+            attitude=wrap_angle(reference.attitude - q[3:6]),
+            joint=self._joint_reference - q[6:8],
+            height=float(q[2]),
+            finite=bool(np.all(np.isfinite(q)) and np.all(np.isfinite(qd))),
+            collision=self._vehicle_in_contact(),
+        )
+
+    def _vehicle_in_contact(self) -> bool:
+        data = self.plant.data
+        return bool(data.ncon and np.isin(data.contact.geom[: data.ncon], self._vehicle_geoms).any())
+
+    def _observation(self) -> np.ndarray:
+        loop = self.loop
+        reference = evaluate(loop.trajectory, loop.time)
+        ahead = evaluate(loop.trajectory, loop.time + self.config["lookahead"])
+        baseline = 2.0 * (self._baseline - self._command_low) / self._command_width - 1.0
+        values = observation_values(
+            loop.measurement, reference, ahead, self._joint_reference, loop.observer.wrench,
+            baseline, self._previous_action,
+        )
+        return self.layout.pack(values)
+
+    def _info(self, errors: TrueErrors, terms: dict, reason: str) -> dict:
+        return {
+            "pos_error": errors.position.copy(),
+            "att_error": errors.attitude.copy(),
+            "joint_error": errors.joint.copy(),
+            "wrench_true": self.plant.contact_wrench(),
+            "wrench_estimate": self.loop.observer.wrench.copy(),
+            "baseline_action": self._baseline.copy(),
+            "applied_action": self._applied.copy(),
+            "time": float(self.loop.time),
+            "reward_terms": terms,
+            "termination_reason": reason,
+            "grasped": self.plant.grasped,
+        }

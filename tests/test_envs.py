@@ -1,0 +1,342 @@
+"""Gymnasium environments: API checkers, determinism, reward bookkeeping, baseline equivalence, config errors.
+
+Episodes are kept short (``episode_duration`` overrides, a handful of policy steps):
+each policy step is 20 control steps of the 1 kHz closed loop.
+"""
+
+from __future__ import annotations
+
+import pickle
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import odquad_gym
+from odquad_gym.envs.builder import make_model
+from odquad_gym.envs.odquad_env import ODQuadEnv
+from odquad_gym.plant import PlantInstabilityError
+from odquad_gym.rotations import rpy_to_matrix
+from odquad_gym.scenarios.common import build_loop
+from odquad_gym.trajectories import Hover
+
+IDS = list(odquad_gym.ENVIRONMENTS)
+MODES = ["residual", "full"]
+SHORT = {"episode_duration": 1.0}
+
+
+def make(env_id: str, mode: str = "residual", **overrides) -> gym.Env:
+    return gym.make(env_id, action_mode=mode, **{**SHORT, **overrides})
+
+
+def rollout(env: gym.Env, seed: int, actions: np.ndarray):
+    observation, _ = env.reset(seed=seed)
+    observations, rewards, infos = [observation], [], []
+    for action in actions:
+        observation, reward, terminated, truncated, info = env.step(action)
+        observations.append(observation)
+        rewards.append(reward)
+        infos.append(info)
+        if terminated or truncated:
+            break
+    return np.array(observations), np.array(rewards), infos
+
+
+# ------------------------------------------------------------------ checkers
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("env_id", IDS)
+def test_env_checkers_pass_without_warnings(env_id, mode):
+    from gymnasium.utils.env_checker import check_env as gym_check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = make(env_id, mode)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        # the render check would open a "human" viewer: rendering is tested below
+        gym_check_env(env.unwrapped, skip_render_check=True)
+        sb3_check_env(env.unwrapped, warn=True)
+    relevant = [str(w.message) for w in caught if not issubclass(w.category, DeprecationWarning)]
+    assert relevant == []
+    env.close()
+
+
+def test_registry_matches_config():
+    for env_id, (task, duration) in odquad_gym.ENVIRONMENTS.items():
+        env = gym.make(env_id)
+        spec = gym.spec(env_id)
+        assert spec.entry_point == "odquad_gym.envs.odquad_env:ODQuadEnv"
+        assert spec.kwargs["task"] == task
+        assert env.unwrapped.episode_duration == pytest.approx(duration)
+        assert spec.max_episode_steps == env.unwrapped.max_episode_steps == round(duration * 50)
+        assert env.unwrapped.dt == pytest.approx(0.02)
+        assert env.metadata["render_fps"] == 50
+        env.close()
+
+
+def test_docstring_documents_the_layout():
+    env = make("ODQuad-Hover-v0")
+    layout = env.unwrapped.layout
+    assert layout.size == env.observation_space.shape[0] == 44
+    for name, window in layout.slices.items():
+        assert f"{window.start}-{window.stop - 1}" in ODQuadEnv.__doc__
+        assert name in ODQuadEnv.__doc__
+    assert layout.slices["pos_error"] == slice(0, 3)
+
+
+def test_package_import_does_not_load_mujoco():
+    code = "import sys, odquad_gym; assert 'mujoco' not in sys.modules, 'mujoco imported'"
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_observation_comes_from_measurements():
+    noiseless = {"position_std": 0.0, "attitude_std": 0.0, "linear_velocity_std": 0.0,
+                 "angular_velocity_std": 0.0, "joint_angle_std": 0.0}
+    for noise, exact in ((noiseless, True), ({}, False)):
+        env = make("ODQuad-Hover-v0", sensor_noise=noise)
+        env.reset(seed=0)
+        observation, _, _, _, info = env.step(np.zeros(6))
+        layout = env.unwrapped.layout
+        measured = observation[layout.slices["pos_error"]] * 0.2
+        q, _ = env.unwrapped.plant.state()
+        true = rpy_to_matrix(q[3:6]).T @ info["pos_error"]
+        assert np.allclose(measured, true, atol=1e-6) == exact
+
+
+# ------------------------------------------------------------- determinism
+@pytest.mark.parametrize("env_id", ["ODQuad-Track-v0", "ODQuad-GraspTransport-v0"])
+def test_seeded_episodes_are_identical(env_id):
+    actions = np.random.default_rng(0).uniform(-1, 1, (8, 6)).astype(np.float32)
+    obs_a, rew_a, _ = rollout(make(env_id), 11, actions)
+    obs_b, rew_b, _ = rollout(make(env_id), 11, actions)
+    np.testing.assert_array_equal(obs_a, obs_b)
+    np.testing.assert_array_equal(rew_a, rew_b)
+    obs_c, _, _ = rollout(make(env_id), 12, actions[:1])
+    assert not np.array_equal(obs_a[:2], obs_c)
+
+
+def test_reward_is_the_sum_of_its_terms():
+    env = make("ODQuad-GraspTransport-v0")
+    actions = np.random.default_rng(1).uniform(-1, 1, (6, 6))
+    _, rewards, infos = rollout(env, 3, actions)
+    expected = {"position", "attitude", "joint", "effort", "action_rate", "alive", "termination"}
+    for reward, info in zip(rewards, infos):
+        assert set(info["reward_terms"]) == expected
+        assert reward == sum(info["reward_terms"].values())
+        for key, shape in (("pos_error", (3,)), ("att_error", (3,)), ("joint_error", (2,)), ("wrench_true", (6,)),
+                           ("wrench_estimate", (6,)), ("baseline_action", (6,)), ("applied_action", (6,))):
+            assert info[key].shape == shape
+        assert info["termination_reason"] == ""
+
+
+# ----------------------------------------------------- baseline equivalence
+@pytest.mark.parametrize("env_id", ["ODQuad-Hover-v0", "ODQuad-GraspTransport-v0"])
+def test_zero_residual_is_the_closed_loop_bit_for_bit(env_id):
+    policy_steps = 10
+    env = make(env_id)
+    env.reset(seed=5)
+    unwrapped = env.unwrapped
+    setup = unwrapped.episode
+    for _ in range(policy_steps):
+        env.step(np.zeros(6, dtype=np.float32))
+
+    # the same episode, run by the ClosedLoop directly (scenario builder, no env)
+    loop = build_loop(
+        setup.trajectory, setup.sensor_seed, scene=unwrapped.scene, grasp_rule=setup.grasp_rule,
+        noise=unwrapped.config["sensor_noise"], model=make_model(unwrapped.params),
+    )
+    setup.configure_model(loop.plant)
+    loop.reset(setup.initial_q, setup.initial_qd)
+    setup.place_objects(loop.plant)
+    for _ in range(policy_steps):
+        loop.plant.set_platform_disturbance(setup.wind.force(loop.time))
+        for _ in range(unwrapped.control_steps_per_action):
+            loop.step()
+    assert loop.plant.data.qpos.tobytes() == unwrapped.plant.data.qpos.tobytes()
+    assert loop.plant.data.qvel.tobytes() == unwrapped.plant.data.qvel.tobytes()
+
+    # and a non-zero residual does change the flight
+    env.reset(seed=5)
+    for _ in range(policy_steps):
+        env.step(np.full(6, 0.5, dtype=np.float32))
+    assert not np.array_equal(loop.plant.data.qpos, unwrapped.plant.data.qpos)
+
+
+# ---------------------------------------------------------------- actions
+@pytest.mark.parametrize("mode", MODES)
+def test_extreme_actions_stay_inside_actuator_limits(mode):
+    env = make("ODQuad-Hover-v0", mode)
+    loop = env.unwrapped.loop
+    env.reset(seed=0)
+    for value in (1.0, -1.0, 1.0, 7.5, -3.0):
+        _, _, terminated, _, info = env.step(np.full(6, value, dtype=np.float32))
+        applied = info["applied_action"]
+        assert np.all(applied >= loop.actuator_lower) and np.all(applied <= loop.actuator_upper)
+        if mode == "full":
+            np.testing.assert_array_equal(applied, loop.actuator_upper if value > 0 else loop.actuator_lower)
+        if terminated:
+            env.reset(seed=1)
+
+
+@pytest.mark.parametrize("bad", [np.full(6, np.nan), np.array([0, 0, np.inf, 0, 0, 0]), np.zeros(5), np.zeros((1, 6)), "go"])
+def test_invalid_actions_raise(bad):
+    env = make("ODQuad-Hover-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.unwrapped.step(bad)
+
+
+@pytest.mark.parametrize(
+    "hover_point, reason",
+    [((0.0, 0.0, 0.8), "collision"), ((2.0, 0.0, 1.8), "position_error")],  # above the table / in the open
+)
+def test_thrust_cut_terminates(hover_point, reason):
+    env = make("ODQuad-Hover-v0", "full", trajectory=Hover(hover_point), wind_force_max=0.0, gust_force_max=0.0)
+    env.reset(seed=0)
+    no_thrust = np.array([-1, -1, -1, -1, 0, 0], dtype=np.float32)  # 0 N per rotor, 0 N m per servo
+    for _ in range(50):
+        _, _, terminated, truncated, info = env.step(no_thrust)
+        if terminated:
+            break
+    assert terminated and not truncated
+    assert info["termination_reason"] == reason
+
+
+def test_plant_instability_terminates_then_needs_reset(monkeypatch):
+    env = make("ODQuad-Hover-v0")
+    env.reset(seed=0)
+
+    def explode(n_steps=1):
+        raise PlantInstabilityError("MuJoCo warnings: mjWARN_BADQACC x1")
+
+    monkeypatch.setattr(env.unwrapped.plant, "step", explode)
+    _, _, terminated, truncated, info = env.step(np.zeros(6))
+    assert terminated and not truncated and info["termination_reason"] == "plant_instability"
+    with pytest.raises(RuntimeError, match="reset"):
+        env.unwrapped.step(np.zeros(6))
+
+
+def test_time_limit_truncates_at_episode_duration():
+    env = make("ODQuad-Hover-v0", episode_duration=0.1)
+    env.reset(seed=0)
+    flags = [env.step(np.zeros(6))[3] for _ in range(5)]
+    assert flags == [False, False, False, False, True]
+
+
+# ---------------------------------------------------------------- config
+def test_unknown_override_is_named():
+    with pytest.raises(ValueError, match="unknown key 'residual_scal'.*allowed keys"):
+        gym.make("ODQuad-Hover-v0", residual_scal=0.2)
+    with pytest.raises(ValueError, match="object_mass_range"):
+        gym.make("ODQuad-Hover-v0", object_mass_range=[0.2, 0.5])  # a grasp-transport key only
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ({"residual_scale": 2.0}, r"residual_scale: 2.0 is outside the allowed range \(0.0, 1.0\]"),
+        ({"policy_rate_hz": 30}, "must divide"),
+        ({"max_attitude_error_deg": -5.0}, "outside the allowed range"),
+        ({"sensor_noise": {"position_std": -1.0}}, "position_std"),
+        ({"hover_position_low": [0.0, 0.0, 2.0]}, "hover_position_low"),
+        ({"render_width": 5000}, "render_width"),
+    ],
+)
+def test_out_of_range_override_raises(override, message):
+    with pytest.raises(ValueError, match=message):
+        gym.make("ODQuad-Hover-v0", **override)
+
+
+def test_bad_mode_and_trajectory_raise():
+    with pytest.raises(ValueError, match="action_mode"):
+        gym.make("ODQuad-Hover-v0", action_mode="torque")
+    with pytest.raises(ValueError, match="trajectory"):
+        gym.make("ODQuad-Hover-v0", trajectory=3)
+    env = make("ODQuad-Track-v0", trajectory=lambda t: (np.zeros(3),) * 5)
+    with pytest.raises(ValueError, match="6 arrays"):
+        env.reset(seed=0)
+
+
+def test_user_trajectory_is_flown():
+    env = make("ODQuad-Hover-v0", trajectory=Hover([0.2, -0.1, 1.3], [0.0, 0.0, 0.5]))
+    env.reset(seed=0)
+    for _ in range(5):
+        _, _, terminated, _, info = env.step(np.zeros(6))
+    assert not terminated
+    assert np.linalg.norm(info["pos_error"]) < 0.2
+
+
+def test_grasp_task_randomizes_the_object():
+    env = make("ODQuad-GraspTransport-v0")
+    masses = []
+    for seed in range(3):
+        env.reset(seed=seed)
+        task = env.unwrapped.episode.task
+        assert 0.2 <= task.object_mass <= 1.0
+        assert np.all(np.abs(task.object_com_offset) <= [0.03, 0.03, 0.02])
+        masses.append(env.unwrapped.plant.model.body_mass[env.unwrapped.plant.model.body("object").id])
+    assert len(set(masses)) == 3
+
+
+# ---------------------------------------------------- rendering, pickling, vec
+def test_rgb_array_render_has_the_configured_size():
+    try:
+        env = make("ODQuad-GraspTransport-v0", render_mode="rgb_array", render_width=160, render_height=120)
+        env.reset(seed=0)
+        image = env.render()
+    except RuntimeError as error:
+        if "offscreen renderer" in str(error):
+            pytest.skip(f"no OpenGL backend for MuJoCo on this machine: {error}")
+        raise
+    assert image.shape == (120, 160, 3) and image.dtype == np.uint8
+    assert image.std() > 0  # not a blank frame
+    env.close()
+
+
+def test_human_render_without_display_raises_clearly(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr("sys.platform", "linux")
+    with pytest.raises(RuntimeError, match="needs a display"):
+        gym.make("ODQuad-Hover-v0", render_mode="human")
+
+
+def test_pickle_round_trip_continues_the_episode():
+    env = make("ODQuad-Track-v0", render_mode="rgb_array")
+    env.reset(seed=2)
+    env.step(np.zeros(6))
+    clone = pickle.loads(pickle.dumps(env))
+    action = np.full(6, 0.3, dtype=np.float32)
+    for _ in range(3):
+        a = env.step(action)
+        b = clone.step(action)
+        np.testing.assert_array_equal(a[0], b[0])
+        assert a[1] == b[1]
+
+
+def test_record_script_writes_a_gif(tmp_path):
+    from odquad_gym.envs.record import record
+
+    try:
+        frames = record("ODQuad-Hover-v0", tmp_path / "episode.gif", seconds=0.1, every=1, width=64, height=48)
+    except RuntimeError as error:
+        if "offscreen renderer" in str(error):
+            pytest.skip(f"no OpenGL backend for MuJoCo on this machine: {error}")
+        raise
+    from PIL import Image
+
+    with Image.open(tmp_path / "episode.gif") as image:
+        assert image.size == (64, 48) and image.n_frames == frames == 6
+
+
+def test_make_vec_steps_two_envs():
+    envs = gym.make_vec("ODQuad-Hover-v0", num_envs=2, vectorization_mode="sync", episode_duration=1.0)
+    observations, _ = envs.reset(seed=0)
+    assert observations.shape == (2, 44)
+    for _ in range(3):
+        observations, rewards, _, _, _ = envs.step(envs.action_space.sample())
+    assert observations.shape == (2, 44) and rewards.shape == (2,)
+    assert not np.array_equal(observations[0], observations[1])
+    envs.close()
