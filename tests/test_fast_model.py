@@ -47,36 +47,22 @@ def _worst_error(reference_values, fast_values) -> float:
     return worst
 
 
-def test_mass_matrix_matches_reference(models, states):
+# Each method of the fast model equals the reference method of the same name.
+_STATE_METHODS = {
+    "mass_matrix": lambda model, q, qd: model.mass_matrix(q),
+    "coriolis_matrix": lambda model, q, qd: model.coriolis_matrix(q, qd),
+    "gravity_vector": lambda model, q, qd: model.gravity_vector(q),
+    "bias_forces": lambda model, q, qd: model.bias_forces(q, qd),
+    "contact_jacobian": lambda model, q, qd: model.contact_jacobian(q),
+}
+
+
+@pytest.mark.parametrize("method", sorted(_STATE_METHODS))
+def test_method_matches_reference(models, states, method):
     reference, fast = models
-    assert (
-        _worst_error([reference.mass_matrix(q) for q, _ in states], [fast.mass_matrix(q) for q, _ in states])
-        <= TOLERANCE
-    )
-
-
-def test_coriolis_matrix_matches_reference(models, states):
-    reference, fast = models
-    expected = [reference.coriolis_matrix(q, qd) for q, qd in states]
-    assert _worst_error(expected, [fast.coriolis_matrix(q, qd) for q, qd in states]) <= TOLERANCE
-
-
-def test_gravity_vector_matches_reference(models, states):
-    reference, fast = models
-    expected = [reference.gravity_vector(q) for q, _ in states]
-    assert _worst_error(expected, [fast.gravity_vector(q) for q, _ in states]) <= TOLERANCE
-
-
-def test_bias_forces_match_reference(models, states):
-    reference, fast = models
-    expected = [reference.bias_forces(q, qd) for q, qd in states]
-    assert _worst_error(expected, [fast.bias_forces(q, qd) for q, qd in states]) <= TOLERANCE
-
-
-def test_contact_jacobian_matches_reference(models, states):
-    reference, fast = models
-    expected = [reference.contact_jacobian(q) for q, _ in states]
-    assert _worst_error(expected, [fast.contact_jacobian(q) for q, _ in states]) <= TOLERANCE
+    call = _STATE_METHODS[method]
+    expected = [call(reference, q, qd) for q, qd in states]
+    assert _worst_error(expected, [call(fast, q, qd) for q, qd in states]) <= TOLERANCE
 
 
 def test_generalized_force_matches_reference(models, states):
