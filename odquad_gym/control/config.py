@@ -68,6 +68,8 @@ class ControllerConfig:
     filter_natural_frequency: float = 60.0  # rad/s
     filter_damping: float = 0.9
     joint_reference_margin: float = np.radians(1.0)  # rad
+    allocation_priority: bool = True
+    servo_achieved_moment: bool = True
     observer: ObserverConfig = field(default_factory=ObserverConfig)
 
     @classmethod
@@ -82,7 +84,7 @@ class ControllerConfig:
     def from_dict(cls, data: dict[str, Any], where: str = "controller") -> ControllerConfig:
         top = (
             "gains", "anti_windup", "integral_limit", "coriolis", "wrench_compensation",
-            "joint_reference_filter", "joint_reference_margin_deg", "observer",
+            "joint_reference_filter", "joint_reference_margin_deg", "observer", "allocation",
         )
         check_keys(data, top, where, required=("gains",))
         gains = data["gains"]
@@ -92,6 +94,8 @@ class ControllerConfig:
         limits = data.get("integral_limit", {})
         check_keys(limits, ("position", "attitude", "joints"), f"{where}.integral_limit")
         filt = data.get("joint_reference_filter", {})
+        allocation = data.get("allocation", {})
+        check_keys(allocation, ("priority", "servo_achieved_moment"), f"{where}.allocation")
         check_keys(filt, ("natural_frequency", "damping"), f"{where}.joint_reference_filter")
         return cls(
             position=LoopGains.from_dict(gains["position"], 3, f"{where}.gains.position"),
@@ -109,6 +113,10 @@ class ControllerConfig:
             filter_damping=as_float(f"{where}.joint_reference_filter.damping", filt.get("damping", 0.9), low=0.0, low_open=True),
             joint_reference_margin=np.radians(
                 as_float(f"{where}.joint_reference_margin_deg", data.get("joint_reference_margin_deg", 1.0), low=0.0, high=10.0)
+            ),
+            allocation_priority=as_bool(f"{where}.allocation.priority", allocation.get("priority", True)),
+            servo_achieved_moment=as_bool(
+                f"{where}.allocation.servo_achieved_moment", allocation.get("servo_achieved_moment", True)
             ),
             observer=ObserverConfig.from_dict(data.get("observer", {}), f"{where}.observer"),
         )

@@ -68,6 +68,7 @@ class TwoLoopController:
         self.joint_reference = np.zeros(2)
         self.force_world = np.zeros(3)
         self.desired_generalized_force = np.zeros(8)
+        self.allocation_demand = np.zeros(4)  # N^-1 [f_z; mu2] before saturation
         self._started = False
 
     def reset(self) -> None:
@@ -156,15 +157,58 @@ class TwoLoopController:
         self, q: np.ndarray, thrust_total: float, eta_attitude: np.ndarray, eta_joints: np.ndarray,
         rotation2: np.ndarray | None = None,
     ) -> ActuatorCommand:
-        """mu_w = T^-T eta_phi; tau_c = eta_delta - [x0, y1]^T mu_w; sigma = N^-1 [f_z; R2^T mu_w]."""
+        """mu_w = T^-T eta_phi (eq. 29); sigma = N^-1 [f_z; R2^T mu_w] (eq. 30) within [0, max]
+        by priority; tau_c = eta_delta - [x0, y1]^T mu_w (eq. 31) with the moment the rotors make.
+
+        ``allocation_priority`` (a deviation from the paper, which has no saturation): total
+        thrust first, then the rotor-frame roll/pitch moments, each scaled down only as far as
+        the rotor limits demand; the drag (yaw) moment gets what is left. Off: each thrust is
+        clipped on its own, which tilts the moment and the thrust with the clip.
+        ``servo_achieved_moment``: the servos react the rotor moment that the saturated thrusts
+        really make, so the gimbal loop sees the joint force it asked for; off: the commanded one.
+        """
+        cfg = self.config
         if rotation2 is None:
             rotation2 = self.model.rotations(q)[2]
         moment_world = np.linalg.solve(euler_rate_matrix(q[3:6]).T, eta_attitude)
+        wrench_rotor = np.concatenate([[thrust_total], rotation2.T @ moment_world])
+        self.allocation_demand = self._allocation_inverse @ wrench_rotor
+        demand = self.allocation_demand
+        feasible = bool(np.all((demand >= 0.0) & (demand <= self.params.max_thrust)))
+        if cfg.allocation_priority and not feasible:
+            thrusts = prioritized_thrusts(self._allocation_inverse, wrench_rotor, self.params.max_thrust)
+        else:
+            thrusts = self.allocation_demand
+        thrusts = np.clip(thrusts, 0.0, self.params.max_thrust)
+        if cfg.servo_achieved_moment:
+            moment_world = rotation2 @ (self.params.allocation_matrix[1:4] @ thrusts)
         axes = self.model.rotational_axes(q)
         torques = eta_joints - axes[6:8] @ moment_world
-        moment_rotor = rotation2.T @ moment_world
-        thrusts = self._allocation_inverse @ np.concatenate([[thrust_total], moment_rotor])
-        return ActuatorCommand(
-            np.clip(thrusts, 0.0, self.params.max_thrust),
-            np.clip(torques, -self.params.max_joint_torque, self.params.max_joint_torque),
-        )
+        return ActuatorCommand(thrusts, np.clip(torques, -self.params.max_joint_torque, self.params.max_joint_torque))
+
+
+def largest_step(start: np.ndarray, direction: np.ndarray, upper: float) -> float:
+    """The largest k in [0, 1] with start + k direction inside [0, upper] (start is inside)."""
+    k = 1.0
+    for value, slope in zip(start, direction):
+        if slope > 0.0:
+            k = min(k, (upper - value) / slope)
+        elif slope < 0.0:
+            k = min(k, -value / slope)
+    return max(k, 0.0)
+
+
+def prioritized_thrusts(allocation_inverse: np.ndarray, wrench_rotor: np.ndarray, max_thrust: float) -> np.ndarray:
+    """Rotor thrusts for [f_z, m_x, m_y, m_z] (rotor frame) inside [0, max_thrust], by priority.
+
+    Used where N^-1 [f_z; mu2] itself is outside the limits. Each channel group is scaled by
+    the largest factor in [0, 1] that the rotors can still give on top of the groups before
+    it: thrust, then roll/pitch, then the drag moment. This is the PX4 control allocator's
+    order: the drag channel has the least authority (about +-4 c hover thrust, 0.35 N m
+    here) and the vehicle survives a short loss of yaw, not of roll/pitch.
+    """
+    thrusts = np.zeros(len(wrench_rotor))
+    for group in ((0,), (1, 2), (3,)):
+        direction = allocation_inverse[:, group] @ wrench_rotor[list(group)]
+        thrusts = thrusts + largest_step(thrusts, direction, max_thrust) * direction
+    return thrusts

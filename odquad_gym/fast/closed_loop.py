@@ -49,6 +49,9 @@ def loop_constants(plant: ODQuadPlant, controller: TwoLoopController, observer: 
     k[kernels.K_FILTER_TRANSITION : kernels.K_FILTER_TRANSITION + 9] = controller.joint_filter.transition.ravel()
     k[kernels.K_FILTER_INPUT : kernels.K_FILTER_INPUT + 3] = controller.joint_filter.input_gain
     k[kernels.K_ALLOCATION_INVERSE : kernels.K_ALLOCATION_INVERSE + 16] = params.allocation_inverse.ravel()
+    k[kernels.K_ALLOCATION : kernels.K_ALLOCATION + 16] = params.allocation_matrix.ravel()
+    k[kernels.K_ALLOCATION_PRIORITY] = float(cfg.allocation_priority)
+    k[kernels.K_SERVO_ACHIEVED_MOMENT] = float(cfg.servo_achieved_moment)
     k[kernels.K_MAX_THRUST] = params.max_thrust
     k[kernels.K_MAX_TORQUE] = params.max_joint_torque
     k[kernels.K_OBSERVER_BLEND : kernels.K_OBSERVER_BLEND + 8] = observer.blend

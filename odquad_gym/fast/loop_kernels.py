@@ -68,7 +68,8 @@ S_WARNINGS = S_GRASP_TOLERANCE + 1  # MuJoCo warning count after the last checke
 S_PREVIOUS_POSE = S_WARNINGS + 1  # last reported pose, for sensor dropout (6)
 S_HAVE_POSE = S_PREVIOUS_POSE + 6
 S_WRENCH_SUM = S_HAVE_POSE + 1  # sum of h_C estimates since the period began (6)
-STATE_SIZE = S_WRENCH_SUM + 6
+S_DEMAND = S_WRENCH_SUM + 6  # rotor thrusts N^-1 [f_z; mu2] before saturation, last step (4)
+STATE_SIZE = S_DEMAND + 4
 
 # --------------------------------------------------------- constant layout
 K_KP = 0  # (8)
@@ -97,7 +98,10 @@ K_SENSOR_FAULTS = K_UPPER + 6  # 1 when dropout or outliers are on
 K_DROPOUT_PROBABILITY = K_SENSOR_FAULTS + 1
 K_OUTLIER_PROBABILITY = K_DROPOUT_PROBABILITY + 1
 K_OUTLIER_MAGNITUDE = K_OUTLIER_PROBABILITY + 1
-CONSTANTS_SIZE = K_OUTLIER_MAGNITUDE + 1
+K_ALLOCATION = K_OUTLIER_MAGNITUDE + 1  # N, 4x4 row-major
+K_ALLOCATION_PRIORITY = K_ALLOCATION + 16  # 1: thrust, roll/pitch, then drag moment
+K_SERVO_ACHIEVED_MOMENT = K_ALLOCATION_PRIORITY + 1  # 1: servos react the saturated rotors' moment
+CONSTANTS_SIZE = K_SERVO_ACHIEVED_MOMENT + 1
 
 # ----------------------------------------------------------- scratch rows
 B_MASS = 0  # 8 rows
@@ -235,6 +239,30 @@ def measure(qpos, qvel, noise, constants, state):
 
 
 @njit(cache=True, fastmath=False)
+def _prioritized_thrusts(inverse, wrench_rotor, max_thrust, thrusts, direction):
+    """TwoLoopController's prioritized_thrusts: thrust, roll/pitch, then the drag moment, each
+    group scaled by the largest factor in [0, 1] the rotor limits leave; writes thrusts (4),
+    ``direction`` (4) is scratch."""
+    for i in range(4):
+        thrusts[i] = 0.0
+    for first, last in ((0, 0), (1, 2), (3, 3)):
+        for i in range(4):
+            acc = 0.0
+            for j in range(first, last + 1):
+                acc += inverse[4 * i + j] * wrench_rotor[j]
+            direction[i] = acc
+        k = 1.0
+        for i in range(4):
+            if direction[i] > 0.0:
+                k = min(k, (max_thrust - thrusts[i]) / direction[i])
+            elif direction[i] < 0.0:
+                k = min(k, -thrusts[i] / direction[i])
+        k = max(k, 0.0)
+        for i in range(4):
+            thrusts[i] += k * direction[i]
+
+
+@njit(cache=True, fastmath=False)
 def control(reference, policy_input, mode, params, constants, state, work, scratch, ctrl, actuator_index):
     """One control step at the current measurement: controller, saturation, observer; writes ctrl."""
     q = state[S_Q : S_Q + 8]
@@ -353,9 +381,6 @@ def control(reference, policy_input, mode, params, constants, state, work, scrat
     m2 = desired[5]
     along = (desired[3] + st * m2) / ct
     moment = (cp * along - sp * desired[4], sp * along + cp * desired[4], m2)
-    # world axes of alpha (x0 = R0 e_x) and beta (y1 = R1 e_y)
-    torque0 = desired[6] - (r0[0] * moment[0] + r0[3] * moment[1] + r0[6] * moment[2])
-    torque1 = desired[7] - (r1[1] * moment[0] + r1[4] * moment[1] + r1[7] * moment[2])
     wrench_rotor = (
         thrust_total,
         r2[0] * moment[0] + r2[3] * moment[1] + r2[6] * moment[2],
@@ -363,12 +388,37 @@ def control(reference, policy_input, mode, params, constants, state, work, scrat
         r2[2] * moment[0] + r2[5] * moment[1] + r2[8] * moment[2],
     )
     max_thrust, max_torque = constants[K_MAX_THRUST], constants[K_MAX_TORQUE]
+    inverse = constants[K_ALLOCATION_INVERSE : K_ALLOCATION_INVERSE + 16]
     baseline = state[S_BASELINE : S_BASELINE + 6]
+    feasible = True
     for i in range(4):
         acc = 0.0
         for j in range(4):
-            acc += constants[K_ALLOCATION_INVERSE + 4 * i + j] * wrench_rotor[j]
-        baseline[i] = _clip(acc, 0.0, max_thrust)
+            acc += inverse[4 * i + j] * wrench_rotor[j]
+        state[S_DEMAND + i] = acc
+        baseline[i] = acc
+        feasible = feasible and 0.0 <= acc <= max_thrust
+    if constants[K_ALLOCATION_PRIORITY] != 0.0 and not feasible:
+        _prioritized_thrusts(inverse, wrench_rotor, max_thrust, baseline, scratch[B_VECTOR + 9, 4:8])
+    for i in range(4):
+        baseline[i] = _clip(baseline[i], 0.0, max_thrust)
+    if constants[K_SERVO_ACHIEVED_MOMENT] != 0.0:
+        # the rotor-frame moment N[1:4] sigma of the saturated thrusts, to world: R2 mu2
+        allocation = constants[K_ALLOCATION : K_ALLOCATION + 16]
+        rotor_moment = scratch[B_VECTOR + 9, 4:7]
+        for i in range(3):
+            acc = 0.0
+            for j in range(4):
+                acc += allocation[4 * (i + 1) + j] * baseline[j]
+            rotor_moment[i] = acc
+        moment = (
+            r2[0] * rotor_moment[0] + r2[1] * rotor_moment[1] + r2[2] * rotor_moment[2],
+            r2[3] * rotor_moment[0] + r2[4] * rotor_moment[1] + r2[5] * rotor_moment[2],
+            r2[6] * rotor_moment[0] + r2[7] * rotor_moment[1] + r2[8] * rotor_moment[2],
+        )
+    # world axes of alpha (x0 = R0 e_x) and beta (y1 = R1 e_y)
+    torque0 = desired[6] - (r0[0] * moment[0] + r0[3] * moment[1] + r0[6] * moment[2])
+    torque1 = desired[7] - (r1[1] * moment[0] + r1[4] * moment[1] + r1[7] * moment[2])
     baseline[4] = _clip(torque0, -max_torque, max_torque)
     baseline[5] = _clip(torque1, -max_torque, max_torque)
 
