@@ -5,6 +5,7 @@ episode_duration: null                   # s, episode length; null = the traject
 # --- vehicle, controller, sensors
 motor_lag: true                          # plant models the 20 ms rotor thrust lag
 wrench_compensation: true                # baseline feeds the observer's wrench estimate back
+controller: {}                           # overrides of configs/controller/paper.yaml keys, e.g. {allocation: {priority: false}}
 sensor_noise:                            # white measurement noise (odquad_gym.sensors.SensorNoise)
   position_std: 0.01                     # m
   attitude_std: 0.01                     # rad
@@ -23,6 +24,7 @@ observation_clip: 10.0                   # 1, normalized observations are clippe
 # --- randomization at reset (uniform draws from env.np_random)
 initial_position_offset: 0.05            # m, max |offset| per axis of the initial position from the reference
 initial_attitude_offset_deg: 3.0         # deg, max |offset| per roll/pitch/yaw from the reference
+initial_offset_sampling: uniform         # uniform in +-max per axis, or extreme: +-max, random sign (worst case)
 joint_friction_range: [0.015, 0.025]     # N m s/rad, viscous gimbal friction of the episode (plant only)
 sensor_noise_scale_range: [1.0, 1.0]     # 1, every sensor_noise std times a uniform draw per episode
 wind_force_max: 0.5                      # N, steady horizontal wind on the platform, magnitude in [0, max]; max <= 20

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
@@ -11,6 +12,17 @@ import numpy as np
 from odquad_gym.config import CONFIG_DIR, as_array, as_bool, as_float, check_keys, load_yaml
 
 DEFAULT_CONTROLLER_FILE = CONFIG_DIR / "controller" / "paper.yaml"
+
+
+def _merged(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with ``overrides`` merged in, nested mappings key by key."""
+    merged = dict(base)
+    for key, value in overrides.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
+            merged[key] = _merged(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,6 +91,14 @@ class ControllerConfig:
     @classmethod
     def from_yaml(cls, path: str | Path) -> ControllerConfig:
         return cls.from_dict(load_yaml(path), where=str(path))
+
+    @classmethod
+    def default_with(cls, overrides: Mapping[str, Any], where: str = "controller") -> ControllerConfig:
+        """The default file's settings with ``overrides`` (the same nested keys) merged in,
+        e.g. ``{"allocation": {"priority": False}}``; every key is validated as in the file."""
+        if not isinstance(overrides, Mapping):
+            raise ValueError(f"{where}: expected a mapping of controller settings, got {type(overrides).__name__}")
+        return cls.from_dict(_merged(load_yaml(DEFAULT_CONTROLLER_FILE), overrides), where=where)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "controller") -> ControllerConfig:

@@ -78,7 +78,7 @@ def build_closed_loop(
     if not np.isclose(plant.timestep, 1e-3):
         raise ValueError(f"plant timestep: the envs run physics and control at 1 kHz, got {plant.timestep} s")
     model = make_model(params) if model is None else model
-    controller_config = ControllerConfig.default() if controller_config is None else controller_config
+    controller_config = config["controller"] if controller_config is None else controller_config
     controller_config = controller_config.replace(wrench_compensation=config["wrench_compensation"])
     dt = plant.timestep
     controller = TwoLoopController(model, controller_config, dt)

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from odquad_gym.config import CONFIG_DIR, as_array, as_bool, as_float, as_int, check_keys, load_yaml
+from odquad_gym.control.config import ControllerConfig
 from odquad_gym.sensors import SensorNoise
 
 ENV_CONFIG_DIR = CONFIG_DIR / "env"
@@ -122,6 +123,11 @@ def sensor_noise(key: str, value: Any) -> SensorNoise:
     return SensorNoise.from_dict(dict(value), where=key)
 
 
+def controller_settings(key: str, value: Any) -> ControllerConfig:
+    """Overrides of ``configs/controller/paper.yaml`` (nested keys), merged into its defaults."""
+    return ControllerConfig.default_with({} if value is None else value, where=key)
+
+
 # ----------------------------------------------------------------- schema
 COMMON_SCHEMA: dict[str, Validator] = {
     # timing
@@ -130,6 +136,7 @@ COMMON_SCHEMA: dict[str, Validator] = {
     # vehicle, controller, sensors
     "motor_lag": boolean(),
     "wrench_compensation": boolean(),
+    "controller": controller_settings,
     "sensor_noise": sensor_noise,
     # actions
     "residual_scale": number(0.0, 1.0, low_open=True),
@@ -139,6 +146,7 @@ COMMON_SCHEMA: dict[str, Validator] = {
     # randomization at reset
     "initial_position_offset": number(0.0, 0.5),
     "initial_attitude_offset_deg": number(0.0, 20.0),
+    "initial_offset_sampling": choice("uniform", "extreme"),
     "joint_friction_range": interval(0.0, 1.0),
     "sensor_noise_scale_range": interval(0.0, 10.0),
     "wind_force_max": number(0.0, 20.0),

@@ -118,6 +118,13 @@ def check_tilt(key: str, peak_roll_pitch_deg: np.ndarray, what: str = "") -> Non
         )
 
 
+def offset_draw(rng: np.random.Generator, config: dict) -> np.ndarray:
+    """Three initial-offset factors in [-1, 1]: uniform, or ``extreme`` (+-1, the worst case
+    of the envelope scenario) from the same draws, so both keep the episode's random stream."""
+    draw = rng.uniform(-1.0, 1.0, 3)
+    return np.where(draw < 0.0, -1.0, 1.0) if config["initial_offset_sampling"] == "extreme" else draw
+
+
 def uniform_box(rng: np.random.Generator, low: np.ndarray, high: np.ndarray) -> np.ndarray:
     return low + (high - low) * rng.random(len(low))
 
@@ -173,8 +180,8 @@ class Task:
         # the look-ahead observation samples the reference past the end, too
         validate_trajectory(sample.trajectory, duration + config["lookahead"])
         start = evaluate(sample.trajectory, 0.0)
-        offset_p = config["initial_position_offset"] * rng.uniform(-1.0, 1.0, 3)
-        offset_phi = np.radians(config["initial_attitude_offset_deg"]) * rng.uniform(-1.0, 1.0, 3)
+        offset_p = config["initial_position_offset"] * offset_draw(rng, config)
+        offset_phi = np.radians(config["initial_attitude_offset_deg"]) * offset_draw(rng, config)
         attitude = start.attitude + offset_phi
         initial_q = np.concatenate([start.position + offset_p, attitude, equilibrium_joints(attitude, params.joint_limit)])
         initial_qd = np.concatenate([start.velocity, start.attitude_rate, np.zeros(2)])

@@ -1,0 +1,183 @@
+"""The baseline's flight envelope: constant tilted hovers over a roll x pitch x yaw grid.
+
+    python -m odquad_gym.scenarios.envelope --out docs/envelope [--seeds 10] [--workers 2]
+
+Each cell is a constant set-point (roll, pitch, yaw) flown by the analytic controller
+(zero residual) in ``ODQuad-Hover-v0`` with its default noise, wind, gusts, joint
+friction and rotor lag, and the initial offsets at their configured maximum
+(``initial_offset_sampling: extreme``: +-5 cm and +-3 deg per axis, random signs), for
+``--seeds`` episode seeds. A cell succeeds on a seed when the episode is not terminated.
+Writes ``metrics.json`` (per cell: successes, termination reasons, worst-case position,
+attitude and joint errors) and ``success.png``, one heat map of the success rate per yaw.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import os
+import sys
+from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+ENV_ID = "ODQuad-Hover-v0"
+HOVER_POSITION = (0.0, 0.0, 1.2)  # m: mid-height of the hover task's box, far from the ground
+DEFAULT_TILTS_DEG = tuple(range(-20, 21, 5))
+DEFAULT_YAWS_DEG = (0.0, 45.0, 90.0, 135.0)  # the rotor layout repeats every 90 deg
+
+
+def fly_cell(cell: tuple[float, float, float], seeds: list[int], overrides: dict) -> dict:
+    """Zero-residual episodes of one set-point (degrees) on the given seeds."""
+    import gymnasium as gym
+
+    import odquad_gym  # noqa: F401 - registers the ids
+    from odquad_gym.trajectories import Hover
+
+    roll, pitch, yaw = cell
+    trajectory = Hover(HOVER_POSITION, np.radians([roll, pitch, yaw]))
+    env = gym.make(ENV_ID, trajectory=trajectory, initial_offset_sampling="extreme", **overrides)
+    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+    reasons, worst_pos, worst_att, worst_joint = [], 0.0, 0.0, 0.0
+    for seed in seeds:
+        env.reset(seed=seed)
+        while True:
+            _, _, terminated, truncated, info = env.step(zero)
+            worst_pos = max(worst_pos, float(np.linalg.norm(info["pos_error"])))
+            worst_att = max(worst_att, float(np.degrees(np.abs(info["att_error"]).max())))
+            worst_joint = max(worst_joint, float(np.degrees(np.abs(info["joint_error"]).max())))
+            if terminated or truncated:
+                break
+        reasons.append(info["termination_reason"] if terminated else "")
+    env.close()
+    return {
+        "roll_deg": roll, "pitch_deg": pitch, "yaw_deg": yaw,
+        "successes": reasons.count(""), "episodes": len(seeds),
+        "failures": {reason: count for reason, count in Counter(reasons).items() if reason},
+        "failed_seeds": [seed for seed, reason in zip(seeds, reasons) if reason],
+        "worst_pos_error_mm": 1e3 * worst_pos,
+        "worst_att_error_deg": worst_att,
+        "worst_joint_error_deg": worst_joint,
+    }
+
+
+def fly_envelope(tilts_deg, yaws_deg, seeds: list[int], workers: int, overrides: dict | None = None) -> list[dict]:
+    cells = [(float(r), float(p), float(y)) for y, r, p in itertools.product(yaws_deg, tilts_deg, tilts_deg)]
+    overrides = overrides or {}
+    if workers <= 1:
+        return [fly_cell(cell, seeds, overrides) for cell in cells]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(fly_cell, cells, itertools.repeat(seeds), itertools.repeat(overrides)))
+
+
+def summarize(cells: list[dict], inner_limit_deg: float) -> dict:
+    inner = [c for c in cells if abs(c["roll_deg"]) <= inner_limit_deg and abs(c["pitch_deg"]) <= inner_limit_deg]
+    outer = [c for c in cells if c not in inner]
+
+    def share(group: list[dict]) -> dict:
+        return {
+            "cells": len(group),
+            "cells_all_seeds_succeed": sum(c["successes"] == c["episodes"] for c in group),
+            "episodes": sum(c["episodes"] for c in group),
+            "successes": sum(c["successes"] for c in group),
+        }
+
+    return {f"within_{inner_limit_deg:g}_deg": share(inner), f"beyond_{inner_limit_deg:g}_deg": share(outer)}
+
+
+def plot(cells: list[dict], tilts_deg, yaws_deg, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tilts = [float(t) for t in tilts_deg]
+    fig, axes = plt.subplots(1, len(yaws_deg), figsize=(3.6 * len(yaws_deg) + 1.0, 3.8), squeeze=False)
+    for ax, yaw in zip(axes[0], yaws_deg):
+        grid = np.full((len(tilts), len(tilts)), np.nan)
+        for c in cells:
+            if c["yaw_deg"] == float(yaw):
+                grid[tilts.index(c["pitch_deg"]), tilts.index(c["roll_deg"])] = c["successes"] / c["episodes"]
+        image = ax.imshow(grid, origin="lower", vmin=0.0, vmax=1.0, cmap="RdYlGn",
+                          extent=(tilts[0] - 2.5, tilts[-1] + 2.5, tilts[0] - 2.5, tilts[-1] + 2.5))
+        for (i, j), value in np.ndenumerate(grid):
+            if value < 1.0:
+                ax.text(tilts[j], tilts[i], f"{value:.1f}", ha="center", va="center", fontsize=7)
+        ax.set_title(f"yaw {yaw:g} deg")
+        ax.set_xlabel("roll set-point (deg)")
+        ax.set_xticks(tilts[::2])
+        ax.set_yticks(tilts[::2])
+    axes[0][0].set_ylabel("pitch set-point (deg)")
+    fig.colorbar(image, ax=axes[0].tolist(), label="success rate", shrink=0.85)
+    fig.suptitle("Analytic controller: tilted-hover envelope (initial offsets at their maximum)")
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+
+
+def degrees_list(text: str) -> list[float]:
+    try:
+        values = [float(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated degrees, got {text[:40]!r}") from None
+    if not values or not all(np.isfinite(values)) or any(abs(v) > 180.0 for v in values):
+        raise argparse.ArgumentTypeError(f"expected finite degrees within +-180, got {text[:40]!r}")
+    return values
+
+
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text[:40]!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True, help="folder for metrics.json and success.png")
+    parser.add_argument("--seeds", type=positive_int, default=10, help="episode seeds per cell (0 .. N-1)")
+    parser.add_argument("--first-seed", type=int, default=0, help="first episode seed")
+    parser.add_argument("--tilts", type=degrees_list, default=list(DEFAULT_TILTS_DEG),
+                        help="roll and pitch set-points, comma-separated degrees")
+    parser.add_argument("--yaws", type=degrees_list, default=list(DEFAULT_YAWS_DEG),
+                        help="yaw set-points, comma-separated degrees")
+    parser.add_argument("--inner-limit", type=float, default=15.0,
+                        help="deg: the summary's inner region |roll|, |pitch| <= this")
+    parser.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1, help="worker processes")
+    args = parser.parse_args(argv)
+    if args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {str(args.out)[:80]!r} is a file, not a folder")
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    try:
+        cells = fly_envelope(args.tilts, args.yaws, seeds, args.workers)
+    except ValueError as error:  # e.g. a set-point beyond the gimbal's reach
+        parser.exit(2, f"envelope: {error}\n")
+    metrics = {
+        "env_id": ENV_ID,
+        "hover_position_m": list(HOVER_POSITION),
+        "initial_offset_sampling": "extreme",
+        "seeds": seeds,
+        "tilts_deg": args.tilts,
+        "yaws_deg": args.yaws,
+        "summary": summarize(cells, args.inner_limit),
+        "cells": cells,
+    }
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / "metrics.json"
+    path.with_suffix(".json.tmp").write_text(json.dumps(metrics, indent=1))
+    path.with_suffix(".json.tmp").replace(path)
+    plot(cells, args.tilts, args.yaws, args.out / "success.png")
+    for name, part in metrics["summary"].items():
+        print(f"{name}: {part['cells_all_seeds_succeed']}/{part['cells']} cells succeed on every seed, "
+              f"{part['successes']}/{part['episodes']} episodes")
+    print(f"wrote {path.resolve()} and {(args.out / 'success.png').resolve()}")
+    return metrics
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
