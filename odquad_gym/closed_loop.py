@@ -10,7 +10,7 @@ baseline's actuator command; ``command`` (full mode) replaces it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -38,6 +38,9 @@ class PeriodSummary:
     baseline: np.ndarray  # (6,) the controller's command at the last completed step
     applied: np.ndarray  # (6,) what was sent to the plant at the last completed step
     wrench_mean: np.ndarray  # (6,) mean of the observer's h_C estimate over the period's updates
+    # (6,) share of the period's control steps in which the baseline's demand for each
+    # actuator (4 rotors, 2 servos) was beyond its limits, before saturation
+    saturation: np.ndarray = field(default_factory=lambda: np.zeros(6))
 
 
 @dataclass
@@ -173,12 +176,14 @@ class ClosedLoop:
         with ``self.last_period`` holding what was completed before it."""
         applied_sum = np.zeros(6)
         wrench_sum = np.zeros(6)
+        saturation_sum = np.zeros(6)
         self.last_period = PeriodSummary(0, np.zeros(6), np.zeros(6), np.zeros(6), self.observer.wrench.copy())
         for done in range(1, n_steps + 1):
             record = self.step(correction, command)
             applied_sum += record.applied
             wrench_sum += self.observer.wrench
+            saturation_sum += self.controller.saturated
             self.last_period = PeriodSummary(
-                done, applied_sum / done, record.baseline, record.applied, wrench_sum / done
+                done, applied_sum / done, record.baseline, record.applied, wrench_sum / done, saturation_sum / done
             )
         return self.last_period

@@ -99,3 +99,38 @@ def test_grasp_transport_scenario_runs_short(tmp_path):
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["load_mass_kg"] == 0.5 and metrics["grasp_time_s"] is None  # 4 s is before the grasp
     assert len(metrics["max_att_err_deg"]) == 3
+
+
+def test_prioritized_allocation_keeps_thrust_and_roll_pitch_and_gives_yaw_what_is_left(params):
+    """Beyond the rotor limits: thrust and the rotor-frame roll/pitch moments are kept
+    whenever they are feasible on their own; the drag moment keeps its sign and is only
+    cut; every thrust stays in [0, max]."""
+    from odquad_gym.control.controller import prioritized_thrusts
+
+    inverse, allocation, top = params.allocation_inverse, params.allocation_matrix, params.max_thrust
+    rng = np.random.default_rng(3)
+    kept_roll_pitch = cut_yaw = 0
+    for _ in range(2000):
+        wrench = np.array([rng.uniform(0.0, 60.0), *rng.uniform(-2.0, 2.0, 2), rng.uniform(-1.5, 1.5)])
+        thrusts = prioritized_thrusts(inverse, wrench, top)
+        made = allocation @ thrusts
+        assert np.all(thrusts >= -1e-12) and np.all(thrusts <= top + 1e-12)
+        if wrench[0] <= 4 * top:
+            assert np.isclose(made[0], wrench[0], atol=1e-9)
+        without_yaw = inverse @ np.array([*wrench[:3], 0.0])
+        if wrench[0] <= 4 * top and np.all((without_yaw >= 0) & (without_yaw <= top)):
+            kept_roll_pitch += 1
+            assert np.allclose(made[1:3], wrench[1:3], atol=1e-9)
+            assert made[3] * wrench[3] >= -1e-12 and abs(made[3]) <= abs(wrench[3]) + 1e-12
+            cut_yaw += abs(made[3]) < abs(wrench[3]) - 1e-9
+    assert kept_roll_pitch > 100 and cut_yaw > 100  # both cases were exercised
+
+
+def test_clip_allocation_is_the_per_rotor_clip(model, params):
+    """With allocation.priority off each rotor's demand is clipped on its own, as before."""
+    config = ControllerConfig.default_with({"allocation": {"priority": False, "servo_achieved_moment": False}})
+    controller = TwoLoopController(model, config)
+    q = np.array([0.0, 0.0, 1.0, 0.1, -0.05, 0.3, 0.05, 0.02])
+    command = controller.allocate(q, 4 * params.hover_thrust, np.array([0.1, -0.2, 2.0]), np.zeros(2))
+    assert np.array_equal(command.thrusts, np.clip(controller.allocation_demand, 0.0, params.max_thrust))
+    assert controller.saturated[:4].any()

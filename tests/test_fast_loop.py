@@ -14,7 +14,7 @@ from odquad_gym.plant import PlantInstabilityError, SceneGeometry
 from odquad_gym.scenarios.common import build_loop
 from odquad_gym.scenarios.grasp_transport import grasp_position
 from odquad_gym.sensors import SensorNoise
-from odquad_gym.trajectories import SumOfSines, grasp_transport_trajectory
+from odquad_gym.trajectories import Hover, SumOfSines, grasp_transport_trajectory
 
 TOLERANCE = 1e-12
 SCENE = SceneGeometry()
@@ -143,3 +143,20 @@ def test_stepping_mujoco_from_compiled_code_changes_nothing():
     assert loops[0].grasp_time is not None and loops[0].grasp_time == loops[1].grasp_time
     assert loops[0].plant.data.qpos.tobytes() == loops[1].plant.data.qpos.tobytes()
     assert loops[0].state.tobytes() == loops[1].state.tobytes()
+
+
+@pytest.mark.parametrize("priority, achieved", [(True, True), (False, False), (True, False), (False, True)])
+def test_fast_loop_equals_the_reference_while_the_allocation_saturates(priority, achieved):
+    """Every allocation switch, from a start that saturates the rotors (a 30 deg yaw step
+    asks for several times the drag channel's authority)."""
+    config = ControllerConfig.default_with({"allocation": {"priority": priority, "servo_achieved_moment": achieved}})
+    reference, fast = pair(Hover((0.0, 0.0, 1.0), (0.05, -0.05, 0.0)), controller_config=config, grasp=False)
+    start = np.array([0.02, -0.02, 1.0, 0.0, 0.0, np.radians(30.0), 0.0, 0.0])
+    for loop in (reference, fast):
+        loop.reset(start)
+    summaries = run_both([reference, fast], periods=10)
+    assert max(ref.saturation[:4].max() for ref, _ in summaries) > 0.5  # the case exercises saturation
+    for ref_period, fast_period in summaries:
+        assert np.array_equal(fast_period.saturation, ref_period.saturation)
+        assert np.abs(fast_period.applied_mean - ref_period.applied_mean).max() <= 1e-9
+    assert_same(reference, fast)

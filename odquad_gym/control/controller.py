@@ -69,6 +69,7 @@ class TwoLoopController:
         self.force_world = np.zeros(3)
         self.desired_generalized_force = np.zeros(8)
         self.allocation_demand = np.zeros(4)  # N^-1 [f_z; mu2] before saturation
+        self.saturated = np.zeros(6, dtype=bool)  # each actuator's demand beyond its limits
         self._started = False
 
     def reset(self) -> None:
@@ -184,7 +185,9 @@ class TwoLoopController:
             moment_world = rotation2 @ (self.params.allocation_matrix[1:4] @ thrusts)
         axes = self.model.rotational_axes(q)
         torques = eta_joints - axes[6:8] @ moment_world
-        return ActuatorCommand(thrusts, np.clip(torques, -self.params.max_joint_torque, self.params.max_joint_torque))
+        max_torque = self.params.max_joint_torque
+        self.saturated = np.concatenate([(demand < 0.0) | (demand > self.params.max_thrust), np.abs(torques) > max_torque])
+        return ActuatorCommand(thrusts, np.clip(torques, -max_torque, max_torque))
 
 
 def largest_step(start: np.ndarray, direction: np.ndarray, upper: float) -> float:

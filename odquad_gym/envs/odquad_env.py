@@ -154,7 +154,9 @@ class ODQuadEnv(gym.Env):
     (2,) rad, ``wrench_true`` (6,) (weld force, moment about the gripper, world; zeros when
     nothing is grasped), ``wrench_estimate`` (6,) (observer, same convention),
     ``baseline_action`` (6,) and ``applied_action`` (6,) (last command of the period, N and
-    N m), ``time`` s, ``reward_terms`` dict, ``termination_reason`` str, ``grasped`` bool,
+    N m), ``baseline_saturation`` (6,) (share of the period's control steps in which the
+    baseline's demand for each rotor / servo was beyond its limit, before the allocation's
+    priority and the clip), ``time`` s, ``reward_terms`` dict, ``termination_reason`` str, ``grasped`` bool,
     ``faults`` dict of the active faults, name -> parameters (``{}`` without any), e.g.
     ``{"rotor": {"rotor": 2, "loss": 0.3, "start": 4.0}, "gust": {"force": 3.1, "start": ...,
     "end": ...}, "servo": {"joint": "beta", "stuck": True, "angle": 0.05, "start": ...},
@@ -264,6 +266,7 @@ class ODQuadEnv(gym.Env):
         self._joint_reference = setup.initial_q[6:8].copy()
         self._baseline = self._hover_command.copy()
         self._applied = self._hover_command.copy()
+        self._saturation = np.zeros(6)
         self._wrench_observed = loop.wrench_estimate
         reference = evaluate(loop.trajectory, loop.time)
         ahead = evaluate(loop.trajectory, loop.time + self.config["lookahead"])
@@ -300,6 +303,7 @@ class ODQuadEnv(gym.Env):
         if period.steps:
             self._baseline, self._applied = period.baseline.copy(), period.applied.copy()
             self._wrench_observed = period.wrench_mean.copy()
+        self._saturation = period.saturation.copy()
         self._joint_reference = loop.joint_reference.copy()
         errors = self._true_errors(reference)
         reason = reason or termination_reason(errors, self.config)
@@ -379,6 +383,7 @@ class ODQuadEnv(gym.Env):
             "wrench_estimate": self.loop.wrench_estimate.copy(),
             "baseline_action": self._baseline.copy(),
             "applied_action": self._applied.copy(),
+            "baseline_saturation": self._saturation.copy(),
             "time": float(self.loop.time),
             "reward_terms": terms,
             "termination_reason": reason,

@@ -274,6 +274,7 @@ class FastClosedLoop:
         s = self.state
         s[kernels.S_APPLIED_SUM : kernels.S_APPLIED_SUM + 6] = 0.0
         s[kernels.S_WRENCH_SUM : kernels.S_WRENCH_SUM + 6] = 0.0
+        s[kernels.S_SATURATION_SUM : kernels.S_SATURATION_SUM + 6] = 0.0
         kernels.control(
             references[0], policy_input, mode, self.packed_params, self.constants, s, self._work, self._scratch,
             self._ctrl, self._actuator_index,
@@ -328,7 +329,11 @@ class FastClosedLoop:
         # the estimate is updated in each completed step (and in a failing one, before mj_step)
         updates = steps + 1 if failed else steps
         wrench = s[kernels.S_WRENCH_SUM : kernels.S_WRENCH_SUM + 6] / updates if updates else self.wrench_estimate
-        return PeriodSummary(steps, mean, s[kernels.S_BASELINE : kernels.S_BASELINE + 6].copy(), applied, wrench)
+        saturated = s[kernels.S_SATURATION_SUM : kernels.S_SATURATION_SUM + 6]
+        saturation = saturated / updates if updates else np.zeros(6)
+        return PeriodSummary(
+            steps, mean, s[kernels.S_BASELINE : kernels.S_BASELINE + 6].copy(), applied, wrench, saturation
+        )
 
     def step(self, correction: np.ndarray | None = None, command: np.ndarray | None = None) -> StepRecord:
         """One control period, returning the same record as :meth:`ClosedLoop.step`."""

@@ -69,7 +69,8 @@ S_PREVIOUS_POSE = S_WARNINGS + 1  # last reported pose, for sensor dropout (6)
 S_HAVE_POSE = S_PREVIOUS_POSE + 6
 S_WRENCH_SUM = S_HAVE_POSE + 1  # sum of h_C estimates since the period began (6)
 S_DEMAND = S_WRENCH_SUM + 6  # rotor thrusts N^-1 [f_z; mu2] before saturation, last step (4)
-STATE_SIZE = S_DEMAND + 4
+S_SATURATION_SUM = S_DEMAND + 4  # control steps since the period began with each actuator's demand beyond its limits (6)
+STATE_SIZE = S_SATURATION_SUM + 6
 
 # --------------------------------------------------------- constant layout
 K_KP = 0  # (8)
@@ -397,7 +398,10 @@ def control(reference, policy_input, mode, params, constants, state, work, scrat
             acc += inverse[4 * i + j] * wrench_rotor[j]
         state[S_DEMAND + i] = acc
         baseline[i] = acc
-        feasible = feasible and 0.0 <= acc <= max_thrust
+        inside = 0.0 <= acc <= max_thrust
+        feasible = feasible and inside
+        if not inside:
+            state[S_SATURATION_SUM + i] += 1.0
     if constants[K_ALLOCATION_PRIORITY] != 0.0 and not feasible:
         _prioritized_thrusts(inverse, wrench_rotor, max_thrust, baseline, scratch[B_VECTOR + 9, 4:8])
     for i in range(4):
@@ -421,6 +425,10 @@ def control(reference, policy_input, mode, params, constants, state, work, scrat
     torque1 = desired[7] - (r1[1] * moment[0] + r1[4] * moment[1] + r1[7] * moment[2])
     baseline[4] = _clip(torque0, -max_torque, max_torque)
     baseline[5] = _clip(torque1, -max_torque, max_torque)
+    if abs(torque0) > max_torque:
+        state[S_SATURATION_SUM + 4] += 1.0
+    if abs(torque1) > max_torque:
+        state[S_SATURATION_SUM + 5] += 1.0
 
     # --- policy input and saturation
     applied = state[S_APPLIED : S_APPLIED + 6]

@@ -1,0 +1,1 @@
+"""Analysis tools of the closed loop: linearization about trim points, actuator saturation."""
