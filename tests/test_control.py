@@ -88,17 +88,45 @@ def test_bad_controller_file_names_the_key(tmp_path):
 
 
 def test_free_motion_scenario_runs_short(tmp_path):
-    free_motion.main(["--out", str(tmp_path), "--duration", "4"])
+    free_motion.main(["--out", str(tmp_path), "--duration", "4", "--seeds", "2"])
     metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert len(metrics["max_pos_err_mm"]) == 3 and max(metrics["max_pos_err_mm"]) < 10.0
+    assert metrics["seeds"] == [0, 1] and len(metrics["per_seed"]) == 2
+    peaks = np.array([run["max_pos_err_mm"] for run in metrics["per_seed"]])
+    assert np.allclose(metrics["max"]["max_pos_err_mm"], peaks.max(axis=0))
+    assert np.allclose(metrics["median"]["max_pos_err_mm"], np.median(peaks, axis=0))
+    assert max(metrics["max"]["max_pos_err_mm"]) < 10.0
     assert (tmp_path / "fig4_tracking_errors.png").stat().st_size > 10_000
 
 
 def test_grasp_transport_scenario_runs_short(tmp_path):
-    grasp_transport.main(["--out", str(tmp_path), "--duration", "4", "--no-figures"])
+    grasp_transport.main(["--out", str(tmp_path), "--duration", "4", "--no-figures", "--seeds", "1"])
     metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert metrics["load_mass_kg"] == 0.5 and metrics["grasp_time_s"] is None  # 4 s is before the grasp
-    assert len(metrics["max_att_err_deg"]) == 3
+    assert metrics["load_mass_kg"] == 0.5 and metrics["per_seed"][0]["grasp_time_s"] is None  # 4 s is before the grasp
+    assert len(metrics["median"]["max_att_err_deg"]) == 3
+
+
+def test_z_recovery_settles_into_the_noise_band_or_fails():
+    t = np.arange(0.0, 25.0, 1e-3)
+    noise = 0.3e-3 * np.sqrt(2.0) * np.sin(2 * np.pi * 1.3 * t)  # a 0.3 mm RMS hover, peaks inside 3 RMS
+    lift = 12.0
+    settling = noise + np.where(t >= lift, 0.02 * np.exp(-(t - lift) / 0.3), 0.0)  # 20 mm, 0.3 s decay
+    result = grasp_transport.z_recovery(t, settling, lift)
+    assert 0.5 < result["z_err_recovery_s"] < 3.0 and 0.5 < result["z_recovery_band_mm"] < 1.5
+    offset = noise + np.where(t >= lift, 0.01, 0.0)  # a 10 mm sag that never recovers
+    assert grasp_transport.z_recovery(t, offset, lift)["z_err_recovery_s"] is None
+
+
+@pytest.mark.parametrize("compensation", [True, False])
+def test_case_study_z_recovery_passes_with_compensation_and_fails_without(compensation):
+    loop = grasp_transport.build_case_study_loop(0, compensation=compensation)
+    lift = loop.trajectory.lift_time
+    log, _ = run(loop, lift + grasp_transport.Z_RECOVERY_WINDOW + 0.5)
+    data = log.arrays()
+    result = grasp_transport.z_recovery(data["time"], data["q_ref"][:, 2] - data["q"][:, 2], lift)
+    if compensation:
+        assert result["z_err_recovery_s"] is not None and result["z_err_recovery_s"] < 3.0
+    else:
+        assert result["z_err_recovery_s"] is None
 
 
 def test_prioritized_allocation_keeps_thrust_and_roll_pitch_and_gives_yaw_what_is_left(params):

@@ -102,6 +102,38 @@ def tracking_metrics(log: RunLog, settle: float = SETTLE_TIME) -> dict[str, list
     }
 
 
+def aggregate(per_seed: list[dict]) -> dict:
+    """Median and max over seeds of every numeric metric (per axis for lists); a metric
+    that is None on some seed (e.g. never settled) counts those seeds instead."""
+    summary: dict = {"median": {}, "max": {}, "undefined_on_seeds": {}}
+    for key in per_seed[0]:
+        values = [run[key] for run in per_seed]
+        if any(value is None for value in values):
+            summary["undefined_on_seeds"][key] = sum(value is None for value in values)
+            values = [value for value in values if value is not None]
+        if not values or isinstance(values[0], (bool, str)) or not isinstance(values[0], (int, float, list)):
+            continue
+        array = np.asarray(values, dtype=float)
+        summary["median"][key] = np.median(array, axis=0).tolist()
+        summary["max"][key] = np.max(array, axis=0).tolist()
+    return summary
+
+
+def seed_list(first: int, count: int) -> list[int]:
+    return list(range(first, first + count))
+
+
+def print_summary(metrics: dict) -> None:
+    """Median and max over the seeds, one metric a line."""
+    print(f"{metrics['scenario']}: {len(metrics['seeds'])} seeds, median / max per axis")
+    for key, median in metrics["median"].items():
+        peak = metrics["max"][key]
+        as_text = (lambda v: ", ".join(f"{x:7.3f}" for x in v)) if isinstance(median, list) else (lambda v: f"{v:7.3f}")
+        print(f"{key:>32}: {as_text(median)}  /  {as_text(peak)}")
+    for key, count in metrics["undefined_on_seeds"].items():
+        print(f"{key:>32}: undefined (never settled) on {count} seed(s)")
+
+
 def write_metrics(out: Path, metrics: dict) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     path = out / "metrics.json"
@@ -111,11 +143,22 @@ def write_metrics(out: Path, metrics: dict) -> Path:
     return path
 
 
+def positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text[:40]!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
 def base_parser(description: str, default_duration: float) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--out", type=Path, required=True, help="folder for metrics.json and the figures")
     parser.add_argument("--duration", type=float, default=default_duration, help="simulated seconds")
-    parser.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
+    parser.add_argument("--seed", type=int, default=0, help="first sensor-noise seed (figures are of this one)")
+    parser.add_argument("--seeds", type=positive_int, default=10, help="number of noise seeds, from --seed on")
     parser.add_argument("--no-compensation", action="store_true", help="ablation: no wrench compensation")
     parser.add_argument("--no-figures", action="store_true", help="write metrics.json only")
     parser.add_argument(

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from odquad_gym.scenarios.common import positive_int
+
 ENV_ID = "ODQuad-Hover-v0"
 HOVER_POSITION = (0.0, 0.0, 1.2)  # m: mid-height of the hover task's box, far from the ground
 DEFAULT_TILTS_DEG = tuple(range(-20, 21, 5))
@@ -125,16 +127,6 @@ def degrees_list(text: str) -> list[float]:
     if not values or not all(np.isfinite(values)) or any(abs(v) > 180.0 for v in values):
         raise argparse.ArgumentTypeError(f"expected finite degrees within +-180, got {text[:40]!r}")
     return values
-
-
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text[:40]!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
 
 
 def main(argv: list[str] | None = None) -> dict:
