@@ -14,12 +14,12 @@ from odquad_gym.config import CONFIG_DIR, as_array, as_bool, as_float, check_key
 DEFAULT_CONTROLLER_FILE = CONFIG_DIR / "controller" / "paper.yaml"
 
 
-def _merged(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+def merge_settings(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
     """``base`` with ``overrides`` merged in, nested mappings key by key."""
     merged = dict(base)
     for key, value in overrides.items():
         if isinstance(value, Mapping) and isinstance(merged.get(key), Mapping):
-            merged[key] = _merged(merged[key], value)
+            merged[key] = merge_settings(merged[key], value)
         else:
             merged[key] = value
     return merged
@@ -98,7 +98,7 @@ class ControllerConfig:
         e.g. ``{"allocation": {"priority": False}}``; every key is validated as in the file."""
         if not isinstance(overrides, Mapping):
             raise ValueError(f"{where}: expected a mapping of controller settings, got {type(overrides).__name__}")
-        return cls.from_dict(_merged(load_yaml(DEFAULT_CONTROLLER_FILE), overrides), where=where)
+        return cls.from_dict(merge_settings(load_yaml(DEFAULT_CONTROLLER_FILE), overrides), where=where)
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "controller") -> ControllerConfig:

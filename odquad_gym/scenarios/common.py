@@ -12,13 +12,15 @@ import numpy as np
 
 from odquad_gym.closed_loop import ClosedLoop, GraspRule
 from odquad_gym.control import ControllerConfig, MomentumObserver, TwoLoopController
+from odquad_gym.control.config import merge_settings
 from odquad_gym.fast import FastODQuadModel
 from odquad_gym.fast.closed_loop import FastClosedLoop
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import ODQuadPlant, SceneGeometry
 from odquad_gym.sensors import SensorModel, SensorNoise, fault_generator
 
-SETTLE_TIME = 3.0  # s: metrics ignore the first seconds, as the issue asks
+SETTLE_TIME = 3.0  # s: metrics ignore the first seconds, the initial transient
+MAX_OVERRIDE_LENGTH = 200  # characters of one --controller KEY=VALUE
 
 
 @dataclass
@@ -131,7 +133,7 @@ def print_summary(metrics: dict) -> None:
         as_text = (lambda v: ", ".join(f"{x:7.3f}" for x in v)) if isinstance(median, list) else (lambda v: f"{v:7.3f}")
         print(f"{key:>32}: {as_text(median)}  /  {as_text(peak)}")
     for key, count in metrics["undefined_on_seeds"].items():
-        print(f"{key:>32}: undefined (never settled) on {count} seed(s)")
+        print(f"{key:>32}: None on {count} seed(s) (not reached, or never settled)")
 
 
 def write_metrics(out: Path, metrics: dict) -> Path:
@@ -153,6 +155,27 @@ def positive_int(text: str) -> int:
     return value
 
 
+def controller_override(text: str) -> dict:
+    """``a.b=value`` -> {"a": {"b": value}}, the value read as a YAML scalar."""
+    import yaml
+
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip() or len(text) > MAX_OVERRIDE_LENGTH:
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text[:40]!r}")
+    value = yaml.safe_load(raw)
+    for part in reversed(key.strip().split(".")):
+        value = {part: value}
+    return value
+
+
+def controller_config(overrides: list[dict]) -> ControllerConfig:
+    """The default controller with the ``--controller`` overrides, validated (ValueError)."""
+    merged: dict = {}
+    for override in overrides:
+        merged = merge_settings(merged, override)
+    return ControllerConfig.default_with(merged, where="--controller")
+
+
 def base_parser(description: str, default_duration: float) -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=description)
     parser.add_argument("--out", type=Path, required=True, help="folder for metrics.json and the figures")
@@ -161,6 +184,11 @@ def base_parser(description: str, default_duration: float) -> argparse.ArgumentP
     parser.add_argument("--seeds", type=positive_int, default=10, help="number of noise seeds, from --seed on")
     parser.add_argument("--no-compensation", action="store_true", help="ablation: no wrench compensation")
     parser.add_argument("--no-figures", action="store_true", help="write metrics.json only")
+    parser.add_argument(
+        "--controller", type=controller_override, action="append", default=[], metavar="KEY=VALUE",
+        help="override a key of configs/controller/paper.yaml, dotted for nested keys, e.g. "
+             "observer.gain_scale=1.0 or allocation.priority=false (repeatable)",
+    )
     parser.add_argument(
         "--reference-loop", action="store_true",
         help="run the readable Python ClosedLoop instead of the compiled one (same results, ~25x slower)",

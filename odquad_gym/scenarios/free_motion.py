@@ -14,6 +14,7 @@ from odquad_gym.plant import SceneGeometry
 from odquad_gym.scenarios.common import (
     aggregate,
     base_parser,
+    controller_config,
     build_loop,
     plot_joints,
     plot_reference,
@@ -32,12 +33,17 @@ PAPER = {"max_pos_err_mm": [5.0, 5.0, 15.0], "max_att_err_deg": [5.0, 5.0, 5.0],
 
 def main(argv: list[str] | None = None) -> dict:
     trajectory = free_motion_trajectory()
-    args = base_parser(__doc__.splitlines()[0], trajectory.duration).parse_args(argv)
+    parser = base_parser(__doc__.splitlines()[0], trajectory.duration)
+    args = parser.parse_args(argv)
+    try:
+        controller = controller_config(args.controller)
+    except ValueError as error:
+        parser.exit(2, f"free_motion: {error}\n")
     per_seed, wall_total = [], 0.0
     for index, seed in enumerate(seed_list(args.seed, args.seeds)):
         loop = build_loop(
             trajectory, seed, compensation=not args.no_compensation, scene=SceneGeometry(with_object=False),
-            fast=not args.reference_loop,
+            fast=not args.reference_loop, controller_config=controller,
         )
         log, wall = run(loop, args.duration)
         wall_total += wall
@@ -52,6 +58,7 @@ def main(argv: list[str] | None = None) -> dict:
         "duration_s": args.duration,
         "seeds": [run["seed"] for run in per_seed],
         "wrench_compensation": not args.no_compensation,
+        "controller_overrides": args.controller,
         "wall_time_s": wall_total,
         "paper_reported": PAPER,
         **aggregate([{k: v for k, v in run.items() if k != "seed"} for run in per_seed]),

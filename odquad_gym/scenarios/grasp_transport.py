@@ -22,12 +22,14 @@ import sys
 import numpy as np
 
 from odquad_gym.closed_loop import GraspRule
+from odquad_gym.control import ControllerConfig
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import SceneGeometry
 from odquad_gym.scenarios.common import (
     SETTLE_TIME,
     aggregate,
     base_parser,
+    controller_config,
     build_loop,
     plot_joints,
     plot_reference,
@@ -60,14 +62,15 @@ def grasp_position(scene: SceneGeometry, params: ODQuadParams) -> np.ndarray:
     return top - params.contact_offset
 
 
-def build_case_study_loop(seed: int, compensation: bool = True, fast: bool = True, scene: SceneGeometry | None = None):
+def build_case_study_loop(seed: int, compensation: bool = True, fast: bool = True, scene: SceneGeometry | None = None,
+                          controller: ControllerConfig | None = None):
     """The case study's loop: default scene, its grasp path, the weld allowed from 0.5 s
     before the planned grasp; ``loop.trajectory`` is the path."""
     scene = scene if scene is not None else SceneGeometry()
     trajectory = grasp_transport_trajectory(grasp_position(scene, ODQuadParams.default()))
     return build_loop(
         trajectory, seed, compensation=compensation, scene=scene,
-        grasp_rule=GraspRule(earliest=trajectory.grasp_time - 0.5), fast=fast,
+        grasp_rule=GraspRule(earliest=trajectory.grasp_time - 0.5), fast=fast, controller_config=controller,
     )
 
 
@@ -118,10 +121,15 @@ def main(argv: list[str] | None = None) -> dict:
     scene = SceneGeometry()
     params = ODQuadParams.default()
     duration = grasp_transport_trajectory(grasp_position(scene, params)).duration
-    args = base_parser(__doc__.splitlines()[0], duration).parse_args(argv)
+    parser = base_parser(__doc__.splitlines()[0], duration)
+    args = parser.parse_args(argv)
+    try:
+        controller = controller_config(args.controller)
+    except ValueError as error:
+        parser.exit(2, f"grasp_transport: {error}\n")
     per_seed, wall_total = [], 0.0
     for index, seed in enumerate(seed_list(args.seed, args.seeds)):
-        loop = build_case_study_loop(seed, not args.no_compensation, not args.reference_loop, scene)
+        loop = build_case_study_loop(seed, not args.no_compensation, not args.reference_loop, scene, controller)
         log, wall = run(loop, args.duration)
         wall_total += wall
         per_seed.append({"seed": seed, **case_metrics(loop, log, params, scene)})
@@ -137,6 +145,7 @@ def main(argv: list[str] | None = None) -> dict:
         "duration_s": args.duration,
         "seeds": [run["seed"] for run in per_seed],
         "wrench_compensation": not args.no_compensation,
+        "controller_overrides": args.controller,
         "wall_time_s": wall_total,
         "load_mass_kg": scene.object_mass,
         "lift_time_s": trajectory.lift_time,

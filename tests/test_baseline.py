@@ -1,0 +1,99 @@
+"""The analytic baseline keeps the vehicle: short versions of the envelope, the seed sweeps
+and the analysis tools that found the cause (the rotor limits, clipped one by one)."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import odquad_gym  # noqa: F401 - registers the ids
+from odquad_gym.analysis import linearize, saturation
+from odquad_gym.scenarios import envelope
+
+# ODQuad-Hover-v0 seeds that the paper's per-rotor clip lost (attitude_error / collision
+# within 1.5 s of a hover) before the prioritized allocation
+LOST_HOVER_SEEDS = [5, 13, 25, 59, 60, 92]
+CLIP = saturation.ALLOCATIONS["clip"]
+
+
+def zero_residual_outcomes(env_id: str, seeds: list[int], **overrides) -> list[str]:
+    env = gym.make(env_id, **overrides)
+    zero = np.zeros(6, np.float32)
+    reasons = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        while True:
+            _, _, terminated, truncated, info = env.step(zero)
+            if terminated or truncated:
+                break
+        reasons.append(info["termination_reason"] if terminated else "")
+    env.close()
+    return reasons
+
+
+def test_the_default_baseline_holds_the_hovers_the_per_rotor_clip_lost():
+    assert zero_residual_outcomes("ODQuad-Hover-v0", LOST_HOVER_SEEDS) == [""] * len(LOST_HOVER_SEEDS)
+    clipped = zero_residual_outcomes("ODQuad-Hover-v0", LOST_HOVER_SEEDS, controller=CLIP)
+    assert sum(bool(reason) for reason in clipped) >= 4  # the switch brings the paper's behaviour back
+
+
+def test_the_default_baseline_tracks_and_transports_on_fresh_seeds():
+    assert zero_residual_outcomes("ODQuad-Track-v0", [201, 202]) == ["", ""]
+    assert zero_residual_outcomes("ODQuad-GraspTransport-v0", [201]) == [""]
+
+
+def test_tilted_hovers_at_the_worst_initial_offsets_hold():
+    cells = envelope.fly_envelope([-15.0, 15.0], [45.0], [0, 1], workers=1)
+    assert all(cell["successes"] == cell["episodes"] == 2 for cell in cells), cells
+    assert all(cell["worst_att_error_deg"] < 10.0 for cell in cells)
+    clipped = envelope.fly_envelope([-15.0, 15.0], [45.0], [0, 1], workers=1, overrides={"controller": CLIP})
+    assert sum(cell["successes"] for cell in clipped) < sum(cell["episodes"] for cell in clipped)
+
+
+def test_envelope_cli_writes_the_heat_map_and_metrics(tmp_path):
+    envelope.main(["--out", str(tmp_path), "--seeds", "1", "--tilts", "0,20", "--yaws", "90", "--workers", "1"])
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert len(metrics["cells"]) == 4 and metrics["initial_offset_sampling"] == "extreme"
+    assert metrics["summary"]["within_15_deg"]["cells"] == 1
+    assert {"worst_pos_error_mm", "worst_att_error_deg", "worst_joint_error_deg"} <= set(metrics["cells"][0])
+    assert (tmp_path / "success.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("argv", [["--seeds", "0"], ["--tilts", "x"], ["--yaws", "1e9"]])
+def test_envelope_cli_refuses_bad_arguments_with_exit_2(argv, tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        envelope.main(["--out", str(tmp_path), *argv])
+    assert stop.value.code == 2
+    assert "error" in capsys.readouterr().err
+
+
+def test_extreme_offsets_keep_the_random_stream_and_sit_at_the_maximum():
+    uniform = gym.make("ODQuad-Hover-v0")
+    extreme = gym.make("ODQuad-Hover-v0", initial_offset_sampling="extreme")
+    uniform.reset(seed=3)
+    extreme.reset(seed=3)
+    a, b = uniform.unwrapped.episode, extreme.unwrapped.episode
+    reference = b.trajectory(0.0)
+    offset = b.initial_q[0:3] - reference[0]
+    assert np.allclose(np.abs(offset), 0.05)
+    assert np.allclose(np.sign(offset), np.sign(a.initial_q[0:3] - reference[0]))
+    assert a.sensor_seed == b.sensor_seed and np.array_equal(a.wind.mean, b.wind.mean)
+
+
+def test_saturation_analysis_names_the_rotors_in_the_lost_episode():
+    clip = saturation.fly("ODQuad-Hover-v0", [5], CLIP, window_s=1.0)
+    assert clip["successes"] == 0 and clip["failures"][0]["first_saturated"].startswith("rotor")
+    window = clip["saturated_share_failing_last_window"]
+    assert min(window[f"rotor {i}"] for i in range(1, 5)) > 0.2 and window["servo alpha"] == 0.0
+    priority = saturation.fly("ODQuad-Hover-v0", [5], saturation.ALLOCATIONS["priority"], window_s=1.0)
+    assert priority["successes"] == 1
+
+
+def test_linearization_is_stable_and_rotor_lag_takes_the_damping():
+    with_lag = linearize.analyse(linearize.TrimPoint("hover"), settle_s=4.0)
+    without_lag = linearize.analyse(linearize.TrimPoint("hover", motor_lag=False), settle_s=4.0)
+    for result in (with_lag, without_lag):
+        assert result["at_trim"] and result["stable"] and not result["saturated"]
+        assert np.allclose(result["thrusts_at_trim_N"], odquad_gym.params.ODQuadParams.default().hover_thrust)
+    assert with_lag["least_damped_modes"][0]["damping"] < 0.3 < without_lag["least_damped_modes"][0]["damping"]
