@@ -24,7 +24,10 @@ joint_reference_filter:                  # third-order state-variable filter for
   natural_frequency: 40.0                # rad/s
   damping: 0.8                           # 1
 joint_reference_margin_deg: 1.0          # deg, references saturate this far inside the hard stops
+allocation:                              # rotor limits (the paper has none; docs/fidelity.md, a deviation)
+  priority: true                         # thrust, then roll/pitch, then the drag moment (PX4's order); false: clip each rotor
+  servo_achieved_moment: true            # servos react the moment the saturated rotors make; false: the commanded one
 observer:
   gains: [1000.0, 1000.0, 1000.0, 400.0, 400.0, 35.0, 200.0, 200.0]   # 1/s, K_o (Table 2), ordered as q
-  gain_scale: 0.05                       # 1, multiplies every K_o: Table 2 x 0.05 (see observer.py: noise)
+  gain_scale: 0.05                       # 1, multiplies every K_o: Table 2 diverges under the paper's noise (docs/fidelity.md)
   coriolis: false                        # the paper's observer neglects C^T qd

@@ -158,8 +158,10 @@ class TwoLoopController:
         self, q: np.ndarray, thrust_total: float, eta_attitude: np.ndarray, eta_joints: np.ndarray,
         rotation2: np.ndarray | None = None,
     ) -> ActuatorCommand:
-        """mu_w = T^-T eta_phi (eq. 29); sigma = N^-1 [f_z; R2^T mu_w] (eq. 30) within [0, max]
-        by priority; tau_c = eta_delta - [x0, y1]^T mu_w (eq. 31) with the moment the rotors make.
+        """Paper eqs. (28)-(31): mu_w = T^-T eta_phi; mu2 = R2^T mu_w (eq. 30, without its
+        S(r2) f2 term: our moments are about O, see docs/fidelity.md); sigma = N^-1 [f_z; mu2]
+        (eq. 31) within [0, max] by priority; tau_c = eta_delta - [x0, y1]^T mu_w (eq. 29)
+        with the moment the saturated rotors make.
 
         ``allocation_priority`` (a deviation from the paper, which has no saturation): total
         thrust first, then the rotor-frame roll/pitch moments, each scaled down only as far as

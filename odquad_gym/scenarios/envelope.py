@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from odquad_gym.scenarios.common import positive_int
+from odquad_gym.control.config import merge_settings
+from odquad_gym.scenarios.common import controller_override, positive_int
 
 ENV_ID = "ODQuad-Hover-v0"
 HOVER_POSITION = (0.0, 0.0, 1.2)  # m: mid-height of the hover task's box, far from the ground
@@ -91,31 +92,44 @@ def summarize(cells: list[dict], inner_limit_deg: float) -> dict:
 
 
 def plot(cells: list[dict], tilts_deg, yaws_deg, path: Path) -> None:
+    """Two rows of heat maps over roll x pitch, one column per yaw: the success rate and
+    the worst attitude error over the cell's seeds."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     tilts = [float(t) for t in tilts_deg]
-    fig, axes = plt.subplots(1, len(yaws_deg), figsize=(3.6 * len(yaws_deg) + 1.0, 3.8), squeeze=False)
-    for ax, yaw in zip(axes[0], yaws_deg):
-        grid = np.full((len(tilts), len(tilts)), np.nan)
-        for c in cells:
-            if c["yaw_deg"] == float(yaw):
-                grid[tilts.index(c["pitch_deg"]), tilts.index(c["roll_deg"])] = c["successes"] / c["episodes"]
-        image = ax.imshow(grid, origin="lower", vmin=0.0, vmax=1.0, cmap="RdYlGn",
-                          extent=(tilts[0] - 2.5, tilts[-1] + 2.5, tilts[0] - 2.5, tilts[-1] + 2.5))
-        for (i, j), value in np.ndenumerate(grid):
-            if value < 1.0:
-                ax.text(tilts[j], tilts[i], f"{value:.1f}", ha="center", va="center", fontsize=7)
-        ax.set_title(f"yaw {yaw:g} deg")
-        ax.set_xlabel("roll set-point (deg)")
-        ax.set_xticks(tilts[::2])
-        ax.set_yticks(tilts[::2])
-    axes[0][0].set_ylabel("pitch set-point (deg)")
-    fig.colorbar(image, ax=axes[0].tolist(), label="success rate", shrink=0.85)
+    extent = (tilts[0] - 2.5, tilts[-1] + 2.5, tilts[0] - 2.5, tilts[-1] + 2.5)
+    rows = (
+        ("success rate", lambda c: c["successes"] / c["episodes"], dict(vmin=0.0, vmax=1.0, cmap="RdYlGn")),
+        ("worst attitude error (deg)", lambda c: c["worst_att_error_deg"], dict(vmin=0.0, cmap="viridis")),
+    )
+    fig, axes = plt.subplots(len(rows), len(yaws_deg), figsize=(3.4 * len(yaws_deg) + 1.2, 6.6), squeeze=False)
+    for row, (label, value_of, style) in enumerate(rows):
+        grids = []
+        for yaw in yaws_deg:
+            grid = np.full((len(tilts), len(tilts)), np.nan)
+            for c in cells:
+                if c["yaw_deg"] == float(yaw):
+                    grid[tilts.index(c["pitch_deg"]), tilts.index(c["roll_deg"])] = value_of(c)
+            grids.append(grid)
+        if "vmax" not in style:
+            style = {**style, "vmax": float(np.nanmax(grids))}
+        for ax, yaw, grid in zip(axes[row], yaws_deg, grids):
+            image = ax.imshow(grid, origin="lower", extent=extent, **style)
+            if row == 0:
+                ax.set_title(f"yaw {yaw:g} deg")
+                for (i, j), value in np.ndenumerate(grid):
+                    if value < 1.0:
+                        ax.text(tilts[j], tilts[i], f"{value:.1f}", ha="center", va="center", fontsize=7)
+            ax.set_xlabel("roll set-point (deg)")
+            ax.set_xticks(tilts[::2])
+            ax.set_yticks(tilts[::2])
+        axes[row][0].set_ylabel("pitch set-point (deg)")
+        fig.colorbar(image, ax=axes[row].tolist(), label=label, shrink=0.85)
     fig.suptitle("Analytic controller: tilted-hover envelope (initial offsets at their maximum)")
-    fig.savefig(path, dpi=110, bbox_inches="tight")
+    fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
 
 
@@ -141,18 +155,26 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--inner-limit", type=float, default=15.0,
                         help="deg: the summary's inner region |roll|, |pitch| <= this")
     parser.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1, help="worker processes")
+    parser.add_argument(
+        "--controller", type=controller_override, action="append", default=[], metavar="KEY=VALUE",
+        help="override a key of configs/controller/paper.yaml, e.g. allocation.priority=false (repeatable)",
+    )
     args = parser.parse_args(argv)
     if args.out.exists() and not args.out.is_dir():
         parser.error(f"--out {str(args.out)[:80]!r} is a file, not a folder")
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    controller: dict = {}
+    for override in args.controller:
+        controller = merge_settings(controller, override)
     try:
-        cells = fly_envelope(args.tilts, args.yaws, seeds, args.workers)
+        cells = fly_envelope(args.tilts, args.yaws, seeds, args.workers, {"controller": controller})
     except ValueError as error:  # e.g. a set-point beyond the gimbal's reach
         parser.exit(2, f"envelope: {error}\n")
     metrics = {
         "env_id": ENV_ID,
         "hover_position_m": list(HOVER_POSITION),
         "initial_offset_sampling": "extreme",
+        "controller_overrides": controller,
         "seeds": seeds,
         "tilts_deg": args.tilts,
         "yaws_deg": args.yaws,
