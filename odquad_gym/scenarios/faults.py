@@ -1,0 +1,142 @@
+"""The analytic controller under each fault the envs can inject: survived or not, and how far off.
+
+    python -m odquad_gym.scenarios.faults --out docs/faults [--seeds 2] [--controller KEY=VALUE]
+
+Each case is an env id with fault overrides (probability 1, fixed parameters, onset at
+``ONSET_S``), flown with the zero residual on ``--seeds`` episode seeds. An episode
+survives when it is not terminated. The worst position and attitude errors are taken
+from the fault's onset on. Writes ``faults.json`` and ``faults.md`` (the README's table).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from odquad_gym.control.config import merge_settings
+from odquad_gym.scenarios.common import controller_override, positive_int
+
+ONSET_S = 2.0  # s: hover and track faults start once the initial transient is over
+CARRY_ONSET_S = 18.0  # s: grasp-transport faults start in the loaded hover, after the lift
+HOVER_TRACK = ("ODQuad-Hover-v0", "ODQuad-Track-v0")
+GRASP = ("ODQuad-GraspTransport-v0",)
+
+
+def _rotor(loss: float, start: float = ONSET_S) -> dict:
+    return {"fault_rotor_probability": 1.0, "fault_rotor_loss_range": [loss, loss], "fault_rotor_start_range": [start, start]}
+
+
+def _servo(stuck: bool, strength: float = 0.5, start: float = ONSET_S) -> dict:
+    return {
+        "fault_servo_probability": 1.0, "fault_servo_stuck_probability": 1.0 if stuck else 0.0,
+        "fault_servo_strength_range": [strength, strength], "fault_servo_start_range": [start, start],
+    }
+
+
+# (label, env ids, overrides)
+CASES = (
+    ("one rotor -20 % thrust", HOVER_TRACK, _rotor(0.2)),
+    ("one rotor -50 % thrust", HOVER_TRACK, _rotor(0.5)),
+    ("one rotor dead", HOVER_TRACK, _rotor(1.0)),
+    ("gimbal servo stuck", HOVER_TRACK, _servo(stuck=True)),
+    ("gimbal servo at 30 % strength", HOVER_TRACK, _servo(stuck=False, strength=0.3)),
+    ("gimbal servo at 5 % strength", HOVER_TRACK, _servo(stuck=False, strength=0.05)),
+    ("gust up to 5 N", HOVER_TRACK, {"gust_force_max": 5.0, "gust_probability": 1.0}),
+    ("gust up to 20 N (the maximum)", HOVER_TRACK, {"gust_force_max": 20.0, "gust_probability": 1.0}),
+    ("pose dropout 50 % of samples", HOVER_TRACK, {"sensor_noise": {"dropout_probability": 0.5}}),
+    ("pose dropout 90 % of samples", HOVER_TRACK, {"sensor_noise": {"dropout_probability": 0.9}}),
+    ("position outliers 1 % x 0.1 m", HOVER_TRACK, {"sensor_noise": {"outlier_probability": 0.01, "outlier_magnitude": 0.1}}),
+    ("position outliers 5 % x 0.2 m", HOVER_TRACK, {"sensor_noise": {"outlier_probability": 0.05, "outlier_magnitude": 0.2}}),
+    ("sensor noise x 3", HOVER_TRACK, {"sensor_noise_scale_range": [3.0, 3.0]}),
+    ("object 1.5 kg", GRASP, {"fault_object_probability": 1.0, "fault_object_mass_range": [1.5, 1.5]}),
+    ("object 2.2 kg", GRASP, {"fault_object_probability": 1.0, "fault_object_mass_range": [2.2, 2.2]}),
+    ("rotor -30 % while carrying", GRASP, _rotor(0.3, CARRY_ONSET_S)),
+    ("servo stuck while carrying", GRASP, _servo(stuck=True, start=CARRY_ONSET_S)),
+)
+
+
+def fly_case(env_id: str, overrides: dict, seeds: list[int], onset_s: float) -> list[dict]:
+    import gymnasium as gym
+
+    import odquad_gym  # noqa: F401 - registers the ids
+
+    env = gym.make(env_id, **overrides)
+    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+    out = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        worst_pos = worst_att = 0.0
+        while True:
+            _, _, terminated, truncated, info = env.step(zero)
+            if info["time"] >= onset_s:
+                worst_pos = max(worst_pos, float(np.linalg.norm(info["pos_error"])))
+                worst_att = max(worst_att, float(np.degrees(np.abs(info["att_error"]).max())))
+            if terminated or truncated:
+                break
+        out.append({
+            "seed": seed, "survived": not terminated,
+            "termination_reason": info["termination_reason"] if terminated else "",
+            "end_s": float(info["time"]),
+            "worst_pos_error_mm": 1e3 * worst_pos, "worst_att_error_deg": worst_att,
+        })
+    env.close()
+    return out
+
+
+def describe(episodes: list[dict], onset_s: float) -> str:
+    """One table cell: survived with error ranges, or the reasons and times after the onset."""
+    lost = [e for e in episodes if not e["survived"]]
+    if not lost:
+        pos = [e["worst_pos_error_mm"] for e in episodes]
+        att = [e["worst_att_error_deg"] for e in episodes]
+        return f"survived: {min(pos):.0f}-{max(pos):.0f} mm, {min(att):.1f}-{max(att):.1f} deg"
+    reasons = ", ".join(sorted({e["termination_reason"] for e in lost}))
+    after = ", ".join(f"{e['end_s'] - onset_s:.1f}" for e in lost)
+    return f"{len(lost)}/{len(episodes)} terminated ({reasons}; {after} s after the onset)"
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True, help="folder for faults.json and faults.md")
+    parser.add_argument("--seeds", type=positive_int, default=2, help="episode seeds per case (0 .. N-1)")
+    parser.add_argument(
+        "--controller", type=controller_override, action="append", default=[], metavar="KEY=VALUE",
+        help="override a key of configs/controller/paper.yaml, e.g. allocation.priority=false (repeatable)",
+    )
+    args = parser.parse_args(argv)
+    if args.out.exists() and not args.out.is_dir():
+        parser.error(f"--out {str(args.out)[:80]!r} is a file, not a folder")
+    controller: dict = {}
+    for override in args.controller:
+        controller = merge_settings(controller, override)
+    seeds = list(range(args.seeds))
+    results = []
+    try:
+        for label, env_ids, overrides in CASES:
+            row = {"case": label, "overrides": overrides, "envs": {}}
+            for env_id in env_ids:
+                onset = CARRY_ONSET_S if env_id in GRASP else ONSET_S
+                episodes = fly_case(env_id, {**overrides, "controller": controller}, seeds, onset)
+                row["envs"][env_id] = {"onset_s": onset, "episodes": episodes, "summary": describe(episodes, onset)}
+            results.append(row)
+            print(f"{label}: " + "; ".join(f"{k.split('-')[1]} {v['summary']}" for k, v in row["envs"].items()))
+    except ValueError as error:
+        parser.exit(2, f"faults: {error}\n")
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "faults.json").write_text(json.dumps({"seeds": seeds, "controller_overrides": controller,
+                                                      "cases": results}, indent=1))
+    lines = ["| fault | env | outcome (zero residual, seeds " + ", ".join(map(str, seeds)) + ") |", "|---|---|---|"]
+    for row in results:
+        for env_id, result in row["envs"].items():
+            lines.append(f"| {row['case']} | {env_id.split('-')[1]} | {result['summary']} |")
+    (args.out / "faults.md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {(args.out / 'faults.md').resolve()}")
+    return {"cases": results}
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
