@@ -1,12 +1,25 @@
-"""Validation helpers shared by every YAML-backed configuration.
+"""Validation helpers shared by every YAML-backed configuration (env, task, vehicle, controller, training).
 
 Each helper raises ``ValueError`` naming the offending key and value, so a bad file
-or keyword argument is reported where it was written, never deep inside a run.
+or keyword argument is reported where it was written, never deep inside a run. This
+module is the one validator library of the project: ``odquad_gym.envs``, the tasks and
+``agents.config`` all build their schemas from it, so a validator name means the same
+thing everywhere.
+
+YAML is read by :func:`load_yaml` / :func:`parse_yaml` only: a ``SafeLoader`` that
+refuses anchors and aliases (``&a`` / ``*a``: the "billion laughs" bomb expands a 1 KB
+file into gigabytes), nesting deeper than :data:`MAX_YAML_DEPTH` and files larger than
+:data:`MAX_YAML_BYTES`. No config of the project needs any of them.
+
+Every message quotes a value through :func:`quote`, which keeps a short prefix of its
+``repr``: a bad value of any size gives a one-line message.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import difflib
+import reprlib
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -15,16 +28,92 @@ import yaml
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
 
+# The largest config of the project is ~5 KB; 1 MiB leaves room for any hand-written one
+# and bounds what a crafted file can make the parser build.
+MAX_YAML_BYTES = 1 << 20
+# Configs nest 3 levels deep; the composer recurses per level, so a bound keeps a file of
+# "[[[[..." from reaching Python's recursion limit.
+MAX_YAML_DEPTH = 32
+# Characters of a value quoted in an error message (the rest is elided with "...").
+QUOTE_CHARS = 80
 
-def load_yaml(path: str | Path) -> dict[str, Any]:
+Validator = Callable[[str, Any], Any]
+
+
+# ----------------------------------------------------------------- messages
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 3, 8, 8, 8
+_REPR.maxstring = _REPR.maxother = _REPR.maxlong = QUOTE_CHARS
+
+
+def quote(value: Any) -> str:
+    """``repr(value)`` cut to :data:`QUOTE_CHARS` characters (bounded work for any value)."""
+    if isinstance(value, np.ndarray):
+        value = value.ravel()[: _REPR.maxlist + 1].tolist() if value.size > _REPR.maxlist else value.tolist()
+    text = _REPR.repr(value)
+    return text if len(text) <= QUOTE_CHARS else text[: QUOTE_CHARS - 3] + "..."
+
+
+def did_you_mean(word: Any, options: Iterable[str]) -> str:
+    """``"; did you mean 'x'?"`` for the closest of ``options``, or ``""``."""
+    close = difflib.get_close_matches(str(word), [str(o) for o in options], n=1)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
+# ----------------------------------------------------------------- YAML
+class SafeYamlLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` without anchors/aliases and with a nesting bound."""
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
+            raise yaml.composer.ComposerError(
+                None, None, "anchors and aliases (&name, *name, <<) are not allowed", event.start_mark
+            )
+        self._depth = getattr(self, "_depth", 0) + 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                raise yaml.composer.ComposerError(
+                    None, None, f"nested deeper than {MAX_YAML_DEPTH} levels", event.start_mark
+                )
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+def parse_yaml(text: str, where: str) -> Any:
+    """YAML ``text`` to Python values with :class:`SafeYamlLoader`; ValueError naming ``where``."""
+    if len(text) > MAX_YAML_BYTES:
+        raise ValueError(f"{where}: {len(text)} characters, more than the {MAX_YAML_BYTES} allowed")
+    try:
+        return yaml.load(text, Loader=SafeYamlLoader)  # noqa: S506 - SafeYamlLoader is a SafeLoader
+    except yaml.YAMLError as error:
+        message = " ".join(str(error).split())  # one line
+        raise ValueError(f"{where} is not valid YAML: {message[: 4 * QUOTE_CHARS]}") from None
+
+
+def read_text(path: str | Path, what: str = "config file", limit: int = MAX_YAML_BYTES) -> str:
+    """A UTF-8 text file of at most ``limit`` bytes; ValueError naming the file otherwise."""
     path = Path(path)
     if not path.is_file():
-        raise ValueError(f"config file {str(path)!r} does not exist")
-    with path.open() as stream:
-        try:
-            data = yaml.safe_load(stream)
-        except yaml.YAMLError as error:
-            raise ValueError(f"config file {str(path)!r} is not valid YAML: {error}") from None
+        raise ValueError(f"{what} {str(path)!r} does not exist" if not path.exists() else f"{what} {str(path)!r} is not a file")
+    try:
+        with path.open("rb") as stream:
+            data = stream.read(limit + 1)
+    except OSError as error:
+        raise ValueError(f"{what} {str(path)!r} cannot be read ({error.strerror})") from None
+    if len(data) > limit:
+        raise ValueError(f"{what} {str(path)!r} is larger than {limit} bytes")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{what} {str(path)!r} is not UTF-8 text") from None
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    """A YAML file holding a mapping (empty file: ``{}``); ValueError naming the file otherwise."""
+    path = Path(path)
+    data = parse_yaml(read_text(path), f"config file {str(path)!r}")
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -36,10 +125,11 @@ def check_keys(
     data: Mapping[str, Any], allowed: Iterable[str], where: str, required: Iterable[str] = ()
 ) -> None:
     allowed = set(allowed)
-    unknown = sorted(set(data) - allowed)
+    unknown = sorted(set(map(str, data)) - allowed)
     if unknown:
+        key = next(k for k in data if str(k) == unknown[0])
         raise ValueError(
-            f"{where}: unknown key {unknown[0]!r} (value {data[unknown[0]]!r}); "
+            f"{where}: unknown key {quote(unknown[0])} (value {quote(data[key])}){did_you_mean(unknown[0], allowed)}; "
             f"allowed keys: {sorted(allowed)}"
         )
     missing = sorted(set(required) - set(data))
@@ -47,41 +137,151 @@ def check_keys(
         raise ValueError(f"{where}: missing key {missing[0]!r}")
 
 
+# ----------------------------------------------------------------- scalar checks
+def _number_hint(key: str, value: Any) -> None:
+    """YAML 1.1 reads ``3e-4`` (no dot) as a string: say so instead of "expected a number"."""
+    if isinstance(value, str) and len(value) <= QUOTE_CHARS:
+        try:
+            float(value)
+        except ValueError:
+            return
+        raise ValueError(f"{key}: {quote(value)} is a string to YAML (write numbers with a dot, e.g. 3.0e-4)")
+
+
+def _is_real(value: Any) -> bool:
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, float, np.floating, np.integer))
+
+
 def as_array(key: str, value: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """Finite float array of ``shape``; the elements follow the scalar rule (numbers only, no bool/str)."""
     try:
-        array = np.asarray(value, dtype=float)
+        raw = np.asarray(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{key}: expected numbers of shape {shape}, got {value!r}") from None
+        raise ValueError(f"{key}: expected numbers of shape {shape}, got {quote(value)}") from None
+    # the same rule as as_float: True, "0.1" or 1j are not numbers, in a list or alone
+    if raw.dtype.kind not in "iuf":
+        raise ValueError(f"{key}: expected numbers of shape {shape}, got {quote(value)}")
+    array = raw.astype(float)
     if array.shape != shape:
-        raise ValueError(f"{key}: expected shape {shape}, got shape {array.shape} ({value!r})")
+        raise ValueError(f"{key}: expected shape {shape}, got shape {array.shape} ({quote(value)})")
     if not np.all(np.isfinite(array)):
-        raise ValueError(f"{key}: values must be finite, got {value!r}")
+        raise ValueError(f"{key}: values must be finite, got {quote(value)}")
     return array
 
 
 def as_float(key: str, value: Any, low: float = -np.inf, high: float = np.inf,
              low_open: bool = False, high_open: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ValueError(f"{key}: expected a number, got {value!r}")
+    _number_hint(key, value)
+    if not _is_real(value):
+        raise ValueError(f"{key}: expected a number, got {quote(value)}")
     number = float(value)
     below = number <= low if low_open else number < low
     above = number >= high if high_open else number > high
     if not np.isfinite(number) or below or above:
-        left = "(" if low_open else "["
-        right = ")" if high_open else "]"
-        raise ValueError(f"{key}: {value!r} is outside the allowed range {left}{low}, {high}{right}")
+        raise ValueError(f"{key}: {quote(value)} is outside the allowed range {_range_text(low, high, low_open, high_open)}")
     return number
 
 
 def as_bool(key: str, value: Any) -> bool:
     if not isinstance(value, bool):
-        raise ValueError(f"{key}: expected true or false, got {value!r}")
+        raise ValueError(f"{key}: expected true or false, got {quote(value)}")
     return value
 
 
 def as_int(key: str, value: Any, low: int = 0, high: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValueError(f"{key}: expected an integer, got {value!r}")
+    _number_hint(key, value)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{key}: expected an integer, got {quote(value)}")
     if value < low or (high is not None and value > high):
-        raise ValueError(f"{key}: {value!r} is outside the allowed range [{low}, {high}]")
+        raise ValueError(f"{key}: {quote(value)} is outside the allowed range [{low}, {high}]")
     return int(value)
+
+
+# ----------------------------------------------------------------- validators
+# A validator is ``(key, value) -> checked value``. Every message names the key and the
+# allowed values: a mistyped value ("0.1" for 0.1, a list of the wrong length) gets the
+# same range text as an out-of-range one.
+def _with_allowed(check: Callable[[str, Any], Any], allowed: str) -> Validator:
+    def validate(key: str, value: Any) -> Any:
+        try:
+            return check(key, value)
+        except ValueError as error:
+            message = str(error)
+            if "allowed" not in message:
+                message = f"{message}; allowed: {allowed}"
+            raise ValueError(message) from None
+
+    validate.allowed = allowed
+    validate.raw = check  # unwrapped, for validators built on others
+    return validate
+
+
+def _range_text(low: float, high: float, low_open: bool = False, high_open: bool = False) -> str:
+    return f"{'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}"
+
+
+def number(low: float = -np.inf, high: float = np.inf, low_open: bool = False, high_open: bool = False) -> Validator:
+    """A finite real number in the range (never a bool or a string)."""
+    return _with_allowed(
+        lambda key, value: as_float(key, value, low, high, low_open, high_open),
+        f"a number in {_range_text(low, high, low_open, high_open)}",
+    )
+
+
+def optional(inner: Validator) -> Validator:
+    """``None`` (null in YAML) or what ``inner`` accepts."""
+    raw = getattr(inner, "raw", inner)
+    return _with_allowed(
+        lambda key, value: None if value is None else raw(key, value),
+        f"null or {getattr(inner, 'allowed', 'a valid value')}",
+    )
+
+
+def boolean() -> Validator:
+    return _with_allowed(as_bool, "true or false")
+
+
+def vector(size: int, low: float = -np.inf, high: float = np.inf) -> Validator:
+    def check(key: str, value: Any) -> np.ndarray:
+        array = as_array(key, value, (size,))
+        if np.any(array < low) or np.any(array > high):
+            raise ValueError(f"{key}: {quote(array)} has elements outside the allowed range [{low}, {high}]")
+        array.setflags(write=False)
+        return array
+
+    return _with_allowed(check, f"{size} numbers, each in [{low}, {high}]")
+
+
+def interval(low: float = -np.inf, high: float = np.inf) -> Validator:
+    """A pair [a, b] with low <= a <= b <= high."""
+    inner = vector(2, low, high).raw
+
+    def check(key: str, value: Any) -> np.ndarray:
+        pair = inner(key, value)
+        if pair[0] > pair[1]:
+            raise ValueError(f"{key}: expected [low, high] with low <= high, got {pair.tolist()}")
+        return pair
+
+    return _with_allowed(check, f"[a, b] with {low} <= a <= b <= {high}")
+
+
+def integer(low: int = 0, high: int | None = None) -> Validator:
+    return _with_allowed(lambda key, value: as_int(key, value, low, high), f"an integer in [{low}, {high}]")
+
+
+def choice(*options: str) -> Validator:
+    def check(key: str, value: Any) -> str:
+        if not isinstance(value, str) or value not in options:
+            raise ValueError(
+                f"{key}: {quote(value)} is not one of the allowed values {list(options)}{did_you_mean(value, options)}"
+            )
+        return value
+
+    return _with_allowed(check, f"one of {list(options)}")
+
+
+def check_box(config: Mapping[str, Any], low_key: str, high_key: str) -> None:
+    """``config[low_key] <= config[high_key]`` element-wise, else ValueError naming both."""
+    low, high = config[low_key], config[high_key]
+    if np.any(low > high):
+        raise ValueError(f"{low_key} {np.asarray(low).tolist()} must be <= {high_key} {np.asarray(high).tolist()} element-wise")

@@ -35,6 +35,13 @@ from odquad_gym.config import as_float, check_keys
 from odquad_gym.rotations import body_rate_matrix, euler_rate_matrix, rpy_to_matrix
 
 
+# Upper bound of every noise level and of the outlier magnitude (in the field's unit: m,
+# rad, m/s, rad/s): 1e3 is beyond any sensor worth simulating and far enough below
+# float overflow that q + noise, its squares and the controller's gains stay finite.
+MAX_NOISE_LEVEL = 1e3
+FIELD_LIMITS = {"joint_rate_cutoff_hz": np.inf}  # no overflow; SensorModel users bound it by their sample rate
+
+
 @dataclass(frozen=True)
 class SensorNoise:
     position_std: float = 1e-2  # m
@@ -50,7 +57,7 @@ class SensorNoise:
     def __post_init__(self) -> None:
         for item in fields(self):
             low_open = item.name == "joint_rate_cutoff_hz"
-            high = 1.0 if item.name.endswith("_probability") else np.inf
+            high = FIELD_LIMITS.get(item.name, 1.0 if item.name.endswith("_probability") else MAX_NOISE_LEVEL)
             value = as_float(item.name, getattr(self, item.name), low=0.0, low_open=low_open, high=high)
             object.__setattr__(self, item.name, value)
 

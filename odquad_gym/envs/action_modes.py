@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from odquad_gym.config import quote
+
 ACTION_SIZE = 6
 ACTION_NAMES = ("thrust_1", "thrust_2", "thrust_3", "thrust_4", "torque_alpha", "torque_beta")
 
@@ -39,9 +41,14 @@ def validate_action(action: Any) -> np.ndarray:
     Gaussians produce them all the time).
     """
     try:
-        array = np.array(action, dtype=np.float64)
+        raw = np.asarray(action)
     except (TypeError, ValueError):
-        raise ValueError(f"action: expected {ACTION_SIZE} numbers, got {action!r}") from None
+        raise ValueError(f"action: expected {ACTION_SIZE} numbers, got {quote(action)}") from None
+    # the one type rule of the configs (odquad_gym.config.as_array): real numbers only, so
+    # that a complex action loses no imaginary part and True/"0.5" are not read as numbers
+    if raw.dtype.kind not in "iuf":
+        raise ValueError(f"action: expected {ACTION_SIZE} numbers (real), got {quote(action)} (dtype {raw.dtype})")
+    array = raw.astype(np.float64)  # a copy: the caller's action is never modified
     if array.shape != (ACTION_SIZE,):
         raise ValueError(f"action: expected shape ({ACTION_SIZE},), got shape {array.shape}: {array.tolist()}")
     if not np.all(np.isfinite(array)):

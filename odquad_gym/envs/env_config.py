@@ -15,100 +15,37 @@ task adds its own (``odquad_gym.tasks``).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
-
-from odquad_gym.config import CONFIG_DIR, as_array, as_bool, as_float, as_int, check_keys, load_yaml
+from odquad_gym.config import (  # noqa: F401 - the validators are re-exported for older imports
+    CONFIG_DIR,
+    Validator,
+    as_int,
+    boolean,
+    check_box,
+    check_keys,
+    choice,
+    integer,
+    interval,
+    load_yaml,
+    number,
+    optional,
+    quote,
+    vector,
+)
 from odquad_gym.control.config import ControllerConfig
 from odquad_gym.sensors import SensorNoise
 
 ENV_CONFIG_DIR = CONFIG_DIR / "env"
 CONTROL_RATE_HZ = 1000  # physics and inner controller (plant timestep 1e-3 s)
 
-Validator = Callable[[str, Any], Any]
+# Nyquist frequency of the 1 kHz sensor samples: a joint-rate filter cut-off at or above it
+# does not filter (its discretization aliases).
+SENSOR_NYQUIST_HZ = CONTROL_RATE_HZ / 2
 
 
-# ----------------------------------------------------------------- validators
-# Every message names the key and the allowed values: a mistyped value ("0.1" for 0.1,
-# a list of the wrong length) gets the same range text as an out-of-range one.
-def _with_allowed(check: Callable[[str, Any], Any], allowed: str) -> Validator:
-    def validate(key: str, value: Any) -> Any:
-        try:
-            return check(key, value)
-        except ValueError as error:
-            message = str(error)
-            if "allowed" not in message:
-                message = f"{message}; allowed: {allowed}"
-            raise ValueError(message) from None
-
-    validate.allowed = allowed
-    validate.raw = check  # unwrapped, for validators built on others
-    return validate
-
-
-def _range_text(low: float, high: float, low_open: bool = False, high_open: bool = False) -> str:
-    return f"{'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}"
-
-
-def number(low: float = -np.inf, high: float = np.inf, low_open: bool = False, high_open: bool = False) -> Validator:
-    return _with_allowed(
-        lambda key, value: as_float(key, value, low, high, low_open, high_open),
-        f"a number in {_range_text(low, high, low_open, high_open)}",
-    )
-
-
-def optional(inner: Validator) -> Validator:
-    """``None`` (null in YAML) or what ``inner`` accepts."""
-    raw = getattr(inner, "raw", inner)
-    return _with_allowed(
-        lambda key, value: None if value is None else raw(key, value),
-        f"null or {getattr(inner, 'allowed', 'a valid value')}",
-    )
-
-
-def boolean() -> Validator:
-    return _with_allowed(as_bool, "true or false")
-
-
-def vector(size: int, low: float = -np.inf, high: float = np.inf) -> Validator:
-    def check(key: str, value: Any) -> np.ndarray:
-        array = as_array(key, value, (size,))
-        if np.any(array < low) or np.any(array > high):
-            raise ValueError(f"{key}: {array.tolist()} has elements outside the allowed range [{low}, {high}]")
-        array.setflags(write=False)
-        return array
-
-    return _with_allowed(check, f"{size} numbers, each in [{low}, {high}]")
-
-
-def interval(low: float = -np.inf, high: float = np.inf) -> Validator:
-    """A pair [a, b] with low <= a <= b <= high."""
-    inner = vector(2, low, high).raw
-
-    def check(key: str, value: Any) -> np.ndarray:
-        pair = inner(key, value)
-        if pair[0] > pair[1]:
-            raise ValueError(f"{key}: expected [low, high] with low <= high, got {pair.tolist()}")
-        return pair
-
-    return _with_allowed(check, f"[a, b] with {low} <= a <= b <= {high}")
-
-
-def integer(low: int = 0, high: int | None = None) -> Validator:
-    return _with_allowed(lambda key, value: as_int(key, value, low, high), f"an integer in [{low}, {high}]")
-
-
-def choice(*options: str) -> Validator:
-    def check(key: str, value: Any) -> str:
-        if value not in options:
-            raise ValueError(f"{key}: {value!r} is not one of the allowed values {list(options)}")
-        return value
-
-    return _with_allowed(check, f"one of {list(options)}")
-
-
+# ----------------------------------------------------------------- env-specific validators
 def policy_rate(key: str, value: Any) -> int:
     rate = as_int(key, value, 1, CONTROL_RATE_HZ)
     if CONTROL_RATE_HZ % rate:
@@ -119,8 +56,14 @@ def policy_rate(key: str, value: Any) -> int:
 
 def sensor_noise(key: str, value: Any) -> SensorNoise:
     if not isinstance(value, Mapping):
-        raise ValueError(f"{key}: expected a mapping of SensorNoise fields, got {value!r}")
-    return SensorNoise.from_dict(dict(value), where=key)
+        raise ValueError(f"{key}: expected a mapping of SensorNoise fields, got {quote(value)}")
+    noise = SensorNoise.from_dict(dict(value), where=key)
+    if noise.joint_rate_cutoff_hz >= SENSOR_NYQUIST_HZ:
+        raise ValueError(
+            f"{key}.joint_rate_cutoff_hz: {noise.joint_rate_cutoff_hz} Hz is not below the Nyquist frequency "
+            f"{SENSOR_NYQUIST_HZ} Hz of the {CONTROL_RATE_HZ} Hz sensor samples"
+        )
+    return noise
 
 
 def controller_settings(key: str, value: Any) -> ControllerConfig:
@@ -204,9 +147,3 @@ def load_env_config(
         merged[key] = value
     return {key: schema[key](key, merged[key]) for key in schema}
 
-
-def check_box(config: Mapping[str, Any], low_key: str, high_key: str) -> None:
-    """``config[low_key] <= config[high_key]`` element-wise, else ValueError naming both."""
-    low, high = config[low_key], config[high_key]
-    if np.any(low > high):
-        raise ValueError(f"{low_key} {np.asarray(low).tolist()} must be <= {high_key} {np.asarray(high).tolist()} element-wise")

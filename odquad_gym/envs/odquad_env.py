@@ -295,11 +295,16 @@ class ODQuadEnv(gym.Env):
                 period = loop.last_period
             reference = evaluate(loop.trajectory, loop.time)
             ahead = evaluate(loop.trajectory, loop.time + self.config["lookahead"])
-        except ValueError as error:
-            # a trajectory callable returned a bad value (shape, non-finite) during the
-            # period: the episode stops here, consistently (step() refuses until reset)
-            self._failed = f"bad trajectory output: {error}"
-            raise ValueError(f"ODQuadEnv.step at t={loop.time:.3f} s: {error}; call reset()") from error
+        except BaseException as error:
+            # A trajectory callable returned a bad value (ValueError) or raised anything
+            # else (its own bug, KeyboardInterrupt) during the period or the look-ahead:
+            # time has advanced but the step is not counted, so the episode stops here,
+            # consistently (step() refuses until reset). The error propagates unchanged in
+            # kind; a ValueError gets the time and the hint.
+            self._failed = f"bad trajectory output ({type(error).__name__}: {error})"
+            if isinstance(error, ValueError):
+                raise ValueError(f"ODQuadEnv.step at t={loop.time:.3f} s: {error}; call reset()") from error
+            raise
         if period.steps:
             self._baseline, self._applied = period.baseline.copy(), period.applied.copy()
             self._wrench_observed = period.wrench_mean.copy()

@@ -27,7 +27,7 @@ from typing import ClassVar
 import numpy as np
 
 from odquad_gym.closed_loop import GraspRule
-from odquad_gym.envs.env_config import interval, number, vector
+from odquad_gym.config import interval, number, vector
 from odquad_gym.faults import payload_limit
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import SceneGeometry

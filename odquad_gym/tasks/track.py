@@ -22,7 +22,7 @@ from typing import ClassVar
 import numpy as np
 
 from odquad_gym import trajectories
-from odquad_gym.envs.env_config import check_box, integer, interval, vector
+from odquad_gym.config import check_box, integer, interval, vector
 from odquad_gym.tasks.base import Task, TaskSample, check_tilt, uniform_box
 from odquad_gym.trajectories import SumOfSines
 
