@@ -26,14 +26,25 @@ refused with a hint to write ``3.0e-4``.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+from odquad_gym.config import (
+    did_you_mean,
+    CONFIG_DIR,
+    Validator,
+    boolean,
+    choice,
+    integer,
+    load_yaml,
+    number,
+    optional,
+    quote,
+)
+
 DEFAULT_CONFIG = CONFIG_DIR / "ppo_residual_grasp.yaml"
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
@@ -41,71 +52,23 @@ VEC_ENVS = ("dummy", "subproc")
 ACTION_MODES = ("residual", "full")
 POLICIES = ("MlpPolicy",)
 DEVICES = ("cpu", "auto", "cuda")
-
-Validator = Callable[[str, Any], Any]
+MAX_SEED = 2**31 - 1
+# SB3 and TensorBoard keep step counters in int64; these bounds keep every sum of them far from overflow
+MAX_TIMESTEPS = 2**53
+MAX_EPISODE_STEPS = 2**31 - 1
+# The first checkpoint of a session is at its first rollout's end; later ones every
+# checkpoint_freq steps and every checkpoint_minutes of wall-clock time (a week at most).
+MAX_CHECKPOINT_MINUTES = 7 * 24 * 60.0
+ENV_PREFIX = "ODQuad-"  # a training config trains on this project's envs only (run.json, evaluate)
 
 
 # ------------------------------------------------------------------ validators
-def _number_hint(key: str, value: Any) -> None:
-    if isinstance(value, str):
-        try:
-            float(value)
-        except ValueError:
-            pass
-        else:
-            raise ValueError(f"{key}: {value!r} is a string to YAML (write numbers with a dot, e.g. 3.0e-4)")
-
-
-def real(low: float = float("-inf"), high: float = float("inf"), low_open: bool = False) -> Validator:
-    def check(key: str, value: Any) -> float:
-        _number_hint(key, value)
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"{key}: expected a number, got {value!r}")
-        number = float(value)
-        below = number <= low if low_open else number < low
-        if math.isnan(number) or below or number > high:
-            bracket = "(" if low_open else "["
-            raise ValueError(f"{key}: {value!r} is outside the allowed range {bracket}{low}, {high}]")
-        return number
-
-    return check
-
-
-def integer(low: int | None = None, high: int | None = None) -> Validator:
-    def check(key: str, value: Any) -> int:
-        _number_hint(key, value)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ValueError(f"{key}: expected an integer, got {value!r}")
-        if (low is not None and value < low) or (high is not None and value > high):
-            raise ValueError(f"{key}: {value!r} is outside the allowed range [{low}, {high}]")
-        return value
-
-    return check
-
-
-def boolean(key: str, value: Any) -> bool:
-    if not isinstance(value, bool):
-        raise ValueError(f"{key}: expected true or false, got {value!r}")
-    return value
-
-
-def choice(*options: str) -> Validator:
-    def check(key: str, value: Any) -> str:
-        if value not in options:
-            raise ValueError(f"{key}: {value!r} is not one of {list(options)}")
-        return value
-
-    return check
-
-
-def optional(inner: Validator) -> Validator:
-    return lambda key, value: None if value is None else inner(key, value)
-
-
+# The scalar validators (number, integer, boolean, choice, optional) are odquad_gym.config's;
+# the ones below are the training config's own structures.
 def mapping(schema: Mapping[str, Validator], required: bool = True) -> Validator:
     def check(key: str, value: Any) -> dict:
         if not isinstance(value, Mapping):
-            raise ValueError(f"{key}: expected a mapping with keys {sorted(schema)}, got {value!r}")
+            raise ValueError(f"{key}: expected a mapping with keys {sorted(schema)}, got {quote(value)}")
         return check_section(value, schema, key, required)
 
     return check
@@ -113,7 +76,7 @@ def mapping(schema: Mapping[str, Validator], required: bool = True) -> Validator
 
 def schedule(low: float = 0.0) -> Validator:
     """A number or {type: constant, value} / {type: linear, initial, final}; returned as that mapping."""
-    positive = real(low, low_open=True)
+    positive = number(low, low_open=True)
 
     def check(key: str, value: Any) -> float | dict:
         if not isinstance(value, Mapping):
@@ -122,15 +85,15 @@ def schedule(low: float = 0.0) -> Validator:
         if kind == "constant":
             return check_section(value, {"type": choice("constant"), "value": positive}, key)
         if kind == "linear":
-            return check_section(value, {"type": choice("linear"), "initial": positive, "final": real(0.0)}, key)
-        raise ValueError(f"{key}.type: {kind!r} is not one of ['constant', 'linear']")
+            return check_section(value, {"type": choice("linear"), "initial": positive, "final": number(0.0)}, key)
+        raise ValueError(f"{key}.type: {quote(kind)} is not one of ['constant', 'linear']")
 
     return check
 
 
 def layers(key: str, value: Any) -> list[int]:
     if not isinstance(value, list) or not value:
-        raise ValueError(f"{key}: expected a non-empty list of layer sizes, got {value!r}")
+        raise ValueError(f"{key}: expected a non-empty list of layer sizes, got {quote(value)}")
     return [integer(1, 4096)(f"{key}[{i}]", size) for i, size in enumerate(value)]
 
 
@@ -144,8 +107,8 @@ def action_bias(key: str, value: Any) -> str | list[float]:
     if isinstance(value, str):
         return choice("zero", "hover")(key, value)
     if not isinstance(value, list) or len(value) != 6:
-        raise ValueError(f"{key}: expected 'zero', 'hover' or a list of 6 numbers in [-1, 1], got {value!r}")
-    return [real(-1.0, 1.0)(f"{key}[{i}]", v) for i, v in enumerate(value)]
+        raise ValueError(f"{key}: expected 'zero', 'hover' or a list of 6 numbers in [-1, 1], got {quote(value)}")
+    return [number(-1.0, 1.0)(f"{key}[{i}]", v) for i, v in enumerate(value)]
 
 
 def env_id(key: str, value: Any) -> str:
@@ -153,9 +116,20 @@ def env_id(key: str, value: Any) -> str:
 
     import odquad_gym  # noqa: F401 - registers the ids
 
-    if not isinstance(value, str) or value not in gym.registry:
-        known = sorted(k for k in gym.registry if k.startswith("ODQuad-"))
-        raise ValueError(f"{key}: {value!r} is not a registered environment; ODQuad ids: {known}")
+    known = sorted(k for k in gym.registry if k.startswith(ENV_PREFIX))
+    if not isinstance(value, str) or value not in known:
+        raise ValueError(f"{key}: {quote(value)} is not an ODQuad environment{did_you_mean(value, known)}; ids: {known}")
+    return value
+
+
+def device(key: str, value: Any) -> str:
+    """cpu, auto or cuda; cuda only where torch sees a GPU (SB3 would fall back to the CPU silently)."""
+    value = choice(*DEVICES)(key, value)
+    if value == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ValueError(f"{key}: 'cuda' but torch sees no CUDA GPU here; use cpu or auto")
     return value
 
 
@@ -163,7 +137,7 @@ def env_overrides(key: str, value: Any) -> dict:
     if value is None:
         return {}
     if not isinstance(value, Mapping):
-        raise ValueError(f"{key}: expected a mapping of env config keys, got {value!r}")
+        raise ValueError(f"{key}: expected a mapping of env config keys, got {quote(value)}")
     return {str(k): v for k, v in value.items()}
 
 
@@ -173,36 +147,37 @@ SCHEMA: dict[str, Validator] = {
     "env_id": env_id,
     "action_mode": choice(*ACTION_MODES),
     "env_overrides": env_overrides,
-    "max_episode_steps": optional(integer(1)),
+    "max_episode_steps": optional(integer(1, MAX_EPISODE_STEPS)),
     # --- run
-    "seed": integer(0, 2**31 - 1),
-    "total_timesteps": integer(1),
+    "seed": integer(0, MAX_SEED),
+    "total_timesteps": integer(1, MAX_TIMESTEPS),
     "n_envs": integer(1, 256),
     "vec_env": choice(*VEC_ENVS),
     "torch_threads": optional(integer(1, 256)),
-    "device": choice(*DEVICES),
+    "device": device,
     "verbose": integer(0, 2),
     "normalize": mapping(
         {
-            "obs": boolean,
-            "reward": boolean,
-            "clip_obs": real(0.0, low_open=True),
-            "clip_reward": real(0.0, low_open=True),
+            "obs": boolean(),
+            "reward": boolean(),
+            "clip_obs": number(0.0, low_open=True),
+            "clip_reward": number(0.0, low_open=True),
         }
     ),
     "eval": mapping(
         {
             "freq": integer(0),  # total env steps between evaluations; 0 = off
             "episodes": integer(1),
-            "deterministic": boolean,
-            "seed": integer(0, 2**31 - 1),
+            "deterministic": boolean(),
+            "seed": integer(0, MAX_SEED),
         }
     ),
-    "checkpoint_freq": integer(0),  # total env steps between checkpoints; 0 = off
+    "checkpoint_freq": integer(0, MAX_TIMESTEPS),  # total env steps between checkpoints; 0 = off
+    "checkpoint_minutes": number(0.0, MAX_CHECKPOINT_MINUTES),  # wall-clock minutes between checkpoints; 0 = off
     "comparison": mapping(
         {
             "episodes": integer(0),  # train.py's final comparison; 0 = skip
-            "seed": integer(0, 2**31 - 1),
+            "seed": integer(0, MAX_SEED),
         }
     ),
     # --- PPO (stable_baselines3.PPO keyword arguments)
@@ -211,28 +186,28 @@ SCHEMA: dict[str, Validator] = {
     "n_steps": integer(1),
     "batch_size": integer(1),
     "n_epochs": integer(1),
-    "gamma": real(0.0, 1.0, low_open=True),
-    "gae_lambda": real(0.0, 1.0),
+    "gamma": number(0.0, 1.0, low_open=True),
+    "gae_lambda": number(0.0, 1.0),
     "clip_range": schedule(),
     "clip_range_vf": optional(schedule()),
-    "normalize_advantage": boolean,
-    "ent_coef": real(0.0),
-    "vf_coef": real(0.0),
-    "max_grad_norm": real(0.0, low_open=True),
-    "use_sde": boolean,
+    "normalize_advantage": boolean(),
+    "ent_coef": number(0.0),
+    "vf_coef": number(0.0),
+    "max_grad_norm": number(0.0, low_open=True),
+    "use_sde": boolean(),
     "sde_sample_freq": integer(-1),
-    "target_kl": optional(real(0.0, low_open=True)),
+    "target_kl": optional(number(0.0, low_open=True)),
     "policy_kwargs": mapping(
         {
             "net_arch": net_arch,
             "activation_fn": choice(*ACTIVATIONS),
-            "log_std_init": real(-20.0, 5.0),
-            "ortho_init": boolean,
+            "log_std_init": number(-20.0, 5.0),
+            "ortho_init": boolean(),
         }
     ),
     "policy_init": mapping(
         {
-            "action_net_gain": optional(real(0.0)),
+            "action_net_gain": optional(number(0.0)),
             "action_net_bias": action_bias,
         }
     ),
@@ -248,7 +223,8 @@ def check_section(
     unknown = sorted(set(map(str, data)) - set(schema))
     if unknown:
         raise ValueError(
-            f"{prefix}{unknown[0]}: unknown key; allowed keys{' in ' + where if where else ''}: {sorted(schema)}"
+            f"{prefix}{quote(unknown[0])[1:-1]}: unknown key{did_you_mean(unknown[0], schema)}; "
+            f"allowed keys{' in ' + where if where else ''}: {sorted(schema)}"
         )
     if required:
         missing = [key for key in schema if key not in data]
@@ -278,18 +254,17 @@ def validate_config(raw: Mapping[str, Any], where: str = "config") -> dict[str, 
 def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Read, apply CLI ``overrides`` (``None`` values ignored) and validate a training config."""
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"config file {str(path)!r} does not exist")
-    try:
-        raw = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError as error:
-        raise ValueError(f"config file {str(path)!r} is not valid YAML: {error}") from None
-    if not isinstance(raw, Mapping):
-        raise ValueError(f"config file {str(path)!r} must hold a mapping")
+    if not path.exists():
+        available = sorted(p.name for p in CONFIG_DIR.glob("ppo_*.yaml"))
+        raise ValueError(
+            f"config file {str(path)!r} does not exist (looked at {str(path.absolute())!r}); "
+            f"the configs in {str(CONFIG_DIR)!r}: {available}"
+        )
+    raw = load_yaml(path)
     raw = dict(raw)
     for key, value in (overrides or {}).items():
         if key not in SCHEMA:
-            raise ValueError(f"override {key}: unknown key")
+            raise ValueError(f"override {quote(key)}: unknown key{did_you_mean(key, SCHEMA)}")
         if value is not None:
             raw[key] = value
     return validate_config(raw, where=f"config {str(path)!r}")

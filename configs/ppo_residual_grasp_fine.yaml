@@ -34,6 +34,7 @@ eval:                            # EvalCallback on a separate env, training stat
   deterministic: true
   seed: 10000
 checkpoint_freq: 50000           # total env steps between checkpoints (model + stats; 0 = off)
+checkpoint_minutes: 5.0          # wall-clock minutes between checkpoints (and one at the first rollout end; 0 = off)
 comparison:                      # printed at the end: policy vs analytic controller with/without compensation
   episodes: 3                    # held-out seeds comparison.seed + i (0 = skip)
   seed: 1000
