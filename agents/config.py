@@ -53,6 +53,7 @@ ACTION_MODES = ("residual", "full")
 POLICIES = ("MlpPolicy",)
 DEVICES = ("cpu", "auto", "cuda")
 MAX_SEED = 2**31 - 1
+MAX_ENVS = 256
 # SB3 and TensorBoard keep step counters in int64; these bounds keep every sum of them far from overflow
 MAX_TIMESTEPS = 2**53
 MAX_EPISODE_STEPS = 2**31 - 1
@@ -151,7 +152,7 @@ SCHEMA: dict[str, Validator] = {
     # --- run
     "seed": integer(0, MAX_SEED),
     "total_timesteps": integer(1, MAX_TIMESTEPS),
-    "n_envs": integer(1, 256),
+    "n_envs": integer(1, MAX_ENVS),
     "vec_env": choice(*VEC_ENVS),
     "torch_threads": optional(integer(1, 256)),
     "device": device,

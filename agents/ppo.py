@@ -8,8 +8,11 @@
   ``VecNormalize`` as the config's ``normalize`` section says (the eval env never
   updates the statistics and never normalizes rewards; ``EvalCallback`` copies the
   training statistics into it before each evaluation).
-* :func:`build_ppo` / :func:`load_ppo`: the model, with the config's schedules,
-  ``policy_kwargs`` (activation by name) and ``policy_init`` (final action layer).
+* :func:`build_ppo` / :func:`restore_ppo`: the model, with the config's schedules,
+  ``policy_kwargs`` (activation by name) and ``policy_init`` (final action layer), new or
+  with a saved state (weights, optimizer, counters) of :mod:`agents.run_folder`;
+  :func:`build_policy`: the same policy network alone, for evaluation; :func:`load_ppo`:
+  SB3's pickled ``model.zip`` (``--trust-pickle`` only).
 """
 
 from __future__ import annotations
@@ -118,9 +121,15 @@ def make_vec_env(config: Mapping[str, Any], n_envs: int, vec_env: str, seed: int
     return venv
 
 
-def make_training_env(config: Mapping[str, Any], seed: int, stats_path=None):
-    """Training VecEnv (config ``n_envs``/``vec_env``) in VecNormalize; ``stats_path`` resumes saved statistics."""
+def make_training_env(config: Mapping[str, Any], seed: int, stats=None, stats_path=None):
+    """Training VecEnv (config ``n_envs``/``vec_env``) in VecNormalize.
+
+    ``stats`` (arrays of :func:`agents.run_folder.read_stats`) resumes saved statistics;
+    ``stats_path`` resumes them from SB3's pickle (``--trust-pickle`` only: it runs code).
+    """
     from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.run_folder import apply_stats
 
     venv = make_vec_env(config, config["n_envs"], config["vec_env"], seed)
     norm = config["normalize"]
@@ -131,7 +140,7 @@ def make_training_env(config: Mapping[str, Any], seed: int, stats_path=None):
         venv.training = True
         venv.norm_obs, venv.norm_reward = norm["obs"], norm["reward"]
         return venv
-    return VecNormalize(
+    venv = VecNormalize(
         venv,
         training=True,
         norm_obs=norm["obs"],
@@ -140,6 +149,13 @@ def make_training_env(config: Mapping[str, Any], seed: int, stats_path=None):
         clip_reward=norm["clip_reward"],
         gamma=config["gamma"],
     )
+    if stats is not None:
+        try:
+            apply_stats(venv, stats, "vecnormalize statistics")
+        except ValueError:
+            venv.close()
+            raise
+    return venv
 
 
 def make_eval_env(config: Mapping[str, Any]):
@@ -244,8 +260,44 @@ def build_ppo(
     return model
 
 
+def build_policy(config: Mapping[str, Any], observation_space, action_space):
+    """The policy network ``PPO(config)`` builds for these spaces (same class and kwargs), on the CPU."""
+    from stable_baselines3 import PPO
+
+    policy_class = PPO.policy_aliases[config["policy"]]
+    return policy_class(
+        observation_space, action_space, lambda _: 0.0, use_sde=config["use_sde"], **policy_kwargs(config)
+    )
+
+
+def restore_ppo(config: Mapping[str, Any], env, state, seed: int, tensorboard_log: str | None = None):
+    """A PPO model built from ``config`` on ``env`` with a saved state (:class:`agents.run_folder.SavedState`).
+
+    Restores the policy and optimizer (Adam moments, step) and the step and update counters:
+    the run continues where the save left it.
+    """
+    from stable_baselines3 import PPO
+
+    from agents.run_folder import IncompatibleRunError
+
+    model = PPO(config["policy"], env, seed=seed, tensorboard_log=tensorboard_log, **ppo_kwargs(config))
+    try:
+        model.policy.load_state_dict(state.policy)
+        model.policy.optimizer.load_state_dict(state.optimizer)
+    except (RuntimeError, KeyError, TypeError, ValueError) as error:  # missing keys, shapes, param groups
+        raise IncompatibleRunError(
+            f"{state.where}: the saved weights do not fit the config's policy ({' '.join(str(error).split())[:200]})"
+        ) from None
+    model.num_timesteps = state.num_timesteps
+    model._n_updates = state.n_updates
+    return model
+
+
 def load_ppo(path, config: Mapping[str, Any], env, tensorboard_log: str | None = None):
-    """Load a saved model to continue training on ``env``; schedules are rebuilt from ``config``."""
+    """Load SB3's ``model.zip`` (a pickle: ``--trust-pickle`` only) to continue training on ``env``.
+
+    Schedules are rebuilt from ``config``.
+    """
     from stable_baselines3 import PPO
 
     kwargs = ppo_kwargs(config)

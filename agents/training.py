@@ -3,18 +3,30 @@
 :func:`train` is the one code path (``train.py`` parses the command line and calls
 :func:`main`; the tests call :func:`train` directly). What it guarantees:
 
-* every file of the run folder is written atomically (:mod:`agents.run_folder`);
-* ``model.zip`` + ``vecnormalize.pkl`` + ``run.json`` are saved at every checkpoint
-  (``checkpoint_freq`` total env steps; copies under ``checkpoints/``), at the end, on
-  SIGINT / SIGTERM (first signal: stop after the current env step, save, exit with
-  128 + signal number; a second one aborts the step, and the model is still saved),
-  and on a crash (status ``failed``, then the error propagates);
-* ``--resume DIR`` reloads the model and the statistics and continues the same step
-  counter (``reset_num_timesteps=False``; ``total_timesteps`` is the run's overall
-  target, so the learning-rate schedule and the TensorBoard curves continue);
+* the run folder is locked (``flock`` on ``.lock``) for the whole run: a second
+  train.py on the same folder, new or ``--resume``, refuses with a message;
+* every file of the run folder is written atomically (:mod:`agents.run_folder`); a new
+  folder appears whole (config.yaml + run.json) by one rename;
+* the policy (``policy.pt``: weights, optimizer, counters), its statistics
+  (``vecnormalize.npz``), SB3's ``model.zip`` + ``vecnormalize.pkl`` and ``run.json``
+  are saved at every checkpoint (copies under ``checkpoints/`` first): at the end of
+  the session's first rollout, then every ``checkpoint_freq`` total env steps and every
+  ``checkpoint_minutes``; at the end; on SIGINT / SIGTERM (first signal: stop after the
+  current env step, save, exit with 128 + signal number; a second one aborts the step,
+  and the model is still saved); and on a crash (status ``failed``, then the error
+  propagates). A run killed in any way (``kill -9`` included) loses at most the steps
+  since its last checkpoint;
+* ``--resume DIR`` rebuilds the model from ``config.yaml``, loads the newest complete
+  save (the latest files, else the newest checkpoint; nothing unpickled) and continues
+  the same step counter with the optimizer state (``reset_num_timesteps=False``;
+  ``total_timesteps`` is the run's overall target, so the learning-rate schedule and
+  the TensorBoard curves continue). A folder left "running" by a process that is gone
+  is resumed (its session is marked ``killed``); one that saved nothing yet starts again
+  at step 0. Nothing in the folder changes until the resume has loaded everything;
 * periodic evaluation (``eval.freq``) on a separate env with the training statistics
   copied in, on the same held-out episodes every time (``eval.seed``); the history goes
-  to ``eval.json`` and the best model to ``best_model.zip`` + ``best_vecnormalize.pkl``.
+  to ``eval.json`` and the best model to ``best_policy.pt`` + ``best_vecnormalize.npz``
+  (and SB3's ``best_model.zip`` + ``best_vecnormalize.pkl``).
 """
 
 from __future__ import annotations
@@ -22,21 +34,34 @@ from __future__ import annotations
 import argparse
 import contextlib
 import datetime as _dt
+import json
 import os
 import shlex
+import shutil
 import signal
 import sys
+import tempfile
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Self
 
-import yaml
-
 from agents import run_folder as rf
-from agents.config import CLI_OVERRIDES, DEFAULT_CONFIG, dump_config, load_config, validate_config
+from agents.config import (
+    CLI_OVERRIDES,
+    DEFAULT_CONFIG,
+    MAX_ENVS,
+    MAX_SEED,
+    MAX_TIMESTEPS,
+    dump_config,
+    load_config,
+    validate_config,
+)
+from odquad_gym.cli import ArgumentParser, fail, int_in, output_dir
 
 RUNS_DIR = Path("runs")
+SECONDS_PER_MINUTE = 60.0
 
 
 class TrainingError(ValueError):
@@ -106,30 +131,41 @@ def _callbacks():
             return self.flag.signal is None
 
     class Checkpoint(BaseCallback):
-        """Every ``freq`` total env steps: checkpoint copies, then the run's latest files, then run.json."""
+        """Checkpoint copies, then the run's latest files, then run.json (:meth:`RunFolder.checkpoint`).
 
-        def __init__(self, run: RunFolder, freq: int) -> None:
+        Saved at the end of the session's first rollout (so that a run killed early
+        resumes), then every ``freq`` total env steps and every ``seconds`` of wall-clock
+        time (either 0 = off).
+        """
+
+        def __init__(self, run: RunFolder, freq: int, seconds: float) -> None:
             super().__init__()
-            self.run, self.freq = run, freq
+            self.run, self.freq, self.seconds = run, freq, seconds
             self.next_at = 0
+            self.last_save = time.monotonic()
+            self.saved = False
 
         def _on_training_start(self) -> None:
-            self.next_at = (self.num_timesteps // self.freq + 1) * self.freq
+            self.next_at = (self.num_timesteps // self.freq + 1) * self.freq if self.freq else None
+            self.last_save = time.monotonic()
+
+        def _save(self) -> None:
+            self.run.checkpoint(self.model)
+            steps = self.num_timesteps
+            if self.freq:
+                self.next_at = (steps // self.freq + 1) * self.freq
+            self.last_save, self.saved = time.monotonic(), True
 
         def _on_step(self) -> bool:
-            if self.num_timesteps >= self.next_at:
-                steps = self.num_timesteps
-                stats = self.model.get_vec_normalize_env()
-                rf.save_model_and_stats(
-                    self.model,
-                    stats,
-                    self.run.path / rf.CHECKPOINT_DIR,
-                    f"ckpt_{steps}_model.zip",
-                    f"ckpt_{steps}_vecnormalize.pkl",
-                )
-                self.run.save(self.model, "running")
-                self.next_at = (steps // self.freq + 1) * self.freq
+            by_steps = self.next_at is not None and self.num_timesteps >= self.next_at
+            by_time = self.seconds > 0 and time.monotonic() - self.last_save >= self.seconds
+            if by_steps or by_time:
+                self._save()
             return True
+
+        def _on_rollout_end(self) -> None:
+            if not self.saved:
+                self._save()
 
     class SaveBest(BaseCallback):
         def __init__(self, run: RunFolder) -> None:
@@ -137,13 +173,7 @@ def _callbacks():
             self.run = run
 
         def _on_step(self) -> bool:
-            rf.save_model_and_stats(
-                self.model,
-                self.model.get_vec_normalize_env(),
-                self.run.path,
-                rf.BEST_MODEL_FILE,
-                rf.BEST_VECNORMALIZE_FILE,
-            )
+            rf.save_artifacts(self.model, self.run.path, rf.BEST_PREFIX)
             return True
 
     class RecordEval(BaseCallback):
@@ -172,28 +202,64 @@ def _callbacks():
 
 # ------------------------------------------------------------------ run folder
 class RunFolder:
-    """The run folder of one training run (see :mod:`agents.run_folder` for its files)."""
+    """The run folder of one training run, locked (see :mod:`agents.run_folder` for its files)."""
 
-    def __init__(self, path: Path, manifest: dict[str, Any]) -> None:
+    def __init__(self, path: Path, manifest: dict[str, Any], lock: rf.RunLock) -> None:
         self.path = path
         self.manifest = manifest
+        self.lock = lock
         self.eval_history: list[dict] = []
         eval_file = path / rf.EVAL_FILE
         if eval_file.is_file():
             with contextlib.suppress(ValueError, OSError):
-                self.eval_history = list(yaml.safe_load(eval_file.read_text()) or [])
+                history = json.loads(eval_file.read_text())
+                self.eval_history = [e for e in history if isinstance(e, dict)] if isinstance(history, list) else []
 
     def write_manifest(self) -> None:
         self.manifest["updated"] = _now()
         rf.atomic_write_json(self.path / rf.MANIFEST_FILE, self.manifest)
 
+    def begin_session(self, config: Mapping[str, Any], command: str, start_steps: int, notes: Sequence[str]) -> None:
+        """config.yaml, command.txt, then the new session in run.json: only once everything is loaded."""
+        sessions = self.manifest["sessions"]
+        if sessions and sessions[-1].get("status") == "running":
+            # its process is gone (we hold the lock): killed before it could record its end
+            sessions[-1]["status"] = "killed"
+        rf.atomic_write(self.path / rf.CONFIG_FILE, dump_config(config))
+        previous = (self.path / rf.COMMAND_FILE).read_text() if (self.path / rf.COMMAND_FILE).is_file() else ""
+        rf.atomic_write(self.path / rf.COMMAND_FILE, previous + command + "\n")
+        session = {"started": _now(), "command": command, "start_timesteps": int(start_steps), "status": "running"}
+        if notes:
+            session["notes"] = list(notes)
+        sessions.append(session)
+        self.manifest["num_timesteps"] = int(start_steps)
+        self.manifest["total_timesteps"] = config["total_timesteps"]
+        self.manifest["status"] = "running"
+        self.write_manifest()
+
     def save(self, model, status: str) -> None:
-        """model.zip + vecnormalize.pkl, then run.json with the step counter and ``status``."""
-        rf.save_model_and_stats(model, model.get_vec_normalize_env(), self.path)
+        """The latest files (policy.pt + vecnormalize.npz + SB3's pair), then run.json with the step counter."""
+        self._check_inside()
+        rf.save_artifacts(model, self.path)
+        self._record(model, status)
+
+    def checkpoint(self, model) -> None:
+        """``checkpoints/ckpt_<steps>_*`` first, then the latest files: a kill at any point leaves a complete save."""
+        self._check_inside()
+        rf.save_artifacts(model, self.path, f"{rf.CHECKPOINT_DIR}/ckpt_{int(model.num_timesteps)}_")
+        self.save(model, "running")
+
+    def _record(self, model, status: str) -> None:
         self.manifest["num_timesteps"] = int(model.num_timesteps)
         self.manifest["status"] = status
         self.manifest["sessions"][-1].update(end_timesteps=int(model.num_timesteps), status=status, ended=_now())
         self.write_manifest()
+
+    def _check_inside(self) -> None:
+        # a link made while the run is going would send its next files elsewhere
+        for name in (rf.CHECKPOINT_DIR, *rf.artifact_paths(".").values()):
+            if (self.path / name).is_symlink():
+                raise rf.RunFolderError(f"run folder {str(self.path)!r}: {str(name)!r} became a symbolic link")
 
     def record_eval(self, timesteps: int, mean_return: float) -> None:
         self.eval_history.append({"timesteps": int(timesteps), "mean_return": float(mean_return)})
@@ -224,67 +290,125 @@ def _new_manifest(config: Mapping[str, Any], config_name: str, signature: dict, 
         "status": "created",
         "created": _now(),
         "updated": _now(),
-        "files": {"model": rf.MODEL_FILE, "vecnormalize": rf.VECNORMALIZE_FILE, "config": rf.CONFIG_FILE},
+        "files": {
+            "policy": rf.POLICY_FILE,
+            "vecnormalize": rf.STATS_FILE,
+            "config": rf.CONFIG_FILE,
+            "sb3_model": rf.MODEL_FILE,
+            "sb3_vecnormalize": rf.VECNORMALIZE_FILE,
+        },
         "sessions": [],
     }
 
 
-def _prepare(config_path, overrides, run_dir, resume, command):
-    """(config, RunFolder, resumed?, full-mode hover action) with config.yaml, command.txt and run.json written."""
+@dataclass
+class Prepared:
+    """What :func:`_prepare` read, checked and locked; nothing of the run is written yet (but a new folder)."""
+
+    config: dict[str, Any]
+    run: RunFolder
+    hover: Any
+    state: rf.SavedState | None = None  # the save to continue from (None: start at step 0)
+    pickled: bool = False  # --trust-pickle resume from model.zip / vecnormalize.pkl
+    notes: list[str] | None = None
+
+
+def _check_device(device: str) -> None:
+    if device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise TrainingError("device: 'cuda' but torch sees no CUDA GPU on this machine; use cpu or auto")
+
+
+def _probe(config: Mapping[str, Any]):
+    """(signature, hover action) of the config's env."""
     from agents.ppo import hover_action, make_env
 
-    if resume is not None:
-        path = Path(resume)
-        manifest = rf.read_manifest(path)
-        for name in (rf.MODEL_FILE, rf.CONFIG_FILE):
-            if not (path / name).is_file():
-                raise rf.RunFolderError(f"run folder {str(path)!r} has no {name}: nothing to resume")
-        needs_stats = manifest.get("normalize_obs", True) or manifest.get("normalize_reward", True)
-        if needs_stats and not (path / rf.VECNORMALIZE_FILE).is_file():
-            raise rf.RunFolderError(f"run folder {str(path)!r} has no {rf.VECNORMALIZE_FILE}: nothing to resume")
+    probe = make_env(config["env_id"], config["action_mode"], config["env_overrides"], config["max_episode_steps"])
+    try:
+        return rf.env_signature(probe), hover_action(probe), probe
+    except BaseException:
+        probe.close()
+        raise
+
+
+def _prepare_resume(path: Path, overrides, trust_pickle: bool) -> Prepared:
+    where = f"run folder {str(path)!r}"
+    manifest = rf.read_manifest(path)
+    lock = rf.RunLock(path).acquire()
+    try:
+        rf.check_no_symlinks(path)
+        if not (path / rf.CONFIG_FILE).is_file():
+            raise rf.RunFolderError(f"{where} has no {rf.CONFIG_FILE}: nothing to resume")
         config = load_config(path / rf.CONFIG_FILE, overrides)
+        _check_device(config["device"])
         if config["env_id"] != manifest["env_id"] or config["action_mode"] != manifest["action_mode"]:
-            raise rf.RunFolderError(f"run folder {str(path)!r}: config.yaml and run.json disagree on env/action mode")
-        probe = make_env(config["env_id"], config["action_mode"], config["env_overrides"], config["max_episode_steps"])
+            raise rf.RunFolderError(f"{where}: config.yaml and run.json disagree on env/action mode")
+        _, hover, probe = _probe(config)
         try:
-            rf.check_compatible(manifest, probe, config["env_id"], f"run folder {str(path)!r}")
-            hover = hover_action(probe)
+            rf.check_compatible(manifest, probe, config["env_id"], where)
         finally:
             probe.close()
-        run = RunFolder(path, manifest)
-        manifest["total_timesteps"] = config["total_timesteps"]
-        resumed = True
-    else:
-        config_path = Path(config_path)
-        config = load_config(config_path, overrides)
-        path = Path(run_dir) if run_dir is not None else default_run_dir(config_path)
-        if (path / rf.MANIFEST_FILE).exists():
-            raise TrainingError(f"run folder {str(path)!r} already holds a run; continue it with --resume {path}")
-        if path.exists() and any(p for p in path.iterdir() if not p.name.startswith(".")):
-            raise TrainingError(f"run folder {str(path)!r} exists and is not empty; choose another --run-dir")
-        probe = make_env(config["env_id"], config["action_mode"], config["env_overrides"], config["max_episode_steps"])
+        notes: list[str] = []
+        if manifest.get("status") == "running":
+            notes.append("the previous session's process is gone (killed): resumed from its last save")
+        needs_stats = bool(config["normalize"]["obs"] or config["normalize"]["reward"])
+        state, skipped = rf.find_state(path, needs_stats)
+        notes += skipped
+        pickled = False
+        if state is None and (path / rf.MODEL_FILE).is_file():
+            if not trust_pickle:
+                raise rf.RunFolderError(
+                    f"{where} has no {rf.POLICY_FILE}, only {rf.MODEL_FILE} (written by an older version): that is a "
+                    "pickle, which runs any code its author put in it; pass --trust-pickle only if you trust "
+                    "where the folder came from"
+                )
+            if needs_stats and not (path / rf.VECNORMALIZE_FILE).is_file():
+                raise rf.RunFolderError(f"{where} has no {rf.VECNORMALIZE_FILE}: nothing to resume")
+            pickled = True
+        elif state is None:
+            notes.append("the run had saved nothing yet: it starts again at step 0")
+        run = RunFolder(path, manifest, lock)
+        return Prepared(config, run, hover, state, pickled, notes)
+    except BaseException:
+        lock.release()
+        raise
+
+
+def _prepare_new(config_path: Path, overrides, run_dir) -> Prepared:
+    config = load_config(config_path, overrides)
+    _check_device(config["device"])
+    path = Path(run_dir) if run_dir is not None else default_run_dir(config_path)
+    where = f"run folder {str(path)!r}"
+    if path.exists() and not path.is_dir():
+        raise TrainingError(f"{where} is a file, not a folder; choose another --run-dir")
+    if (path / rf.MANIFEST_FILE).exists():
+        raise TrainingError(f"{where} already holds a run; continue it with --resume {path}")
+    if path.exists() and any(path.iterdir()):
+        raise TrainingError(f"{where} exists and is not empty; choose another --run-dir")
+    signature, hover, probe = _probe(config)
+    probe.close()
+    manifest = _new_manifest(config, config_path.stem, signature, config["total_timesteps"])
+    # The folder appears whole (config.yaml, run.json, .lock held) by one rename: a start
+    # killed at any moment leaves either no folder or one that --resume continues.
+    path.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".creating", dir=path.parent))
+    lock = rf.RunLock(staging).acquire()
+    try:
+        os.chmod(staging, 0o777 & ~rf._UMASK)  # mkdtemp makes 0700
+        rf.atomic_write(staging / rf.CONFIG_FILE, dump_config(config))
+        rf.atomic_write_json(staging / rf.MANIFEST_FILE, manifest)
         try:
-            signature = rf.env_signature(probe)
-            hover = hover_action(probe)
-        finally:
-            probe.close()
-        path.mkdir(parents=True, exist_ok=True)
-        run = RunFolder(path, _new_manifest(config, config_path.stem, signature, config["total_timesteps"]))
-        resumed = False
-    rf.atomic_write(path / rf.CONFIG_FILE, dump_config(config))
-    previous = (path / rf.COMMAND_FILE).read_text() if (path / rf.COMMAND_FILE).is_file() else ""
-    rf.atomic_write(path / rf.COMMAND_FILE, previous + command + "\n")
-    run.manifest["sessions"].append(
-        {
-            "started": _now(),
-            "command": command,
-            "start_timesteps": int(run.manifest["num_timesteps"]),
-            "status": "running",
-        }
-    )
-    run.manifest["status"] = "running"
-    run.write_manifest()
-    return config, run, resumed, hover
+            os.rename(staging, path)  # onto an empty folder too (rename(2) replaces an empty directory)
+        except OSError as error:
+            raise TrainingError(f"{where} cannot be created ({error.strerror}); choose another --run-dir") from None
+    except BaseException:
+        lock.release()
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    lock.folder = path
+    return Prepared(config, RunFolder(path, manifest, lock), hover, notes=[])
 
 
 def train(
@@ -297,103 +421,27 @@ def train(
     compare: bool = True,
     command: str | None = None,
     handle_signals: bool = True,
+    trust_pickle: bool = False,
 ) -> TrainResult:
     """Train (or continue) a PPO run; returns where it ended. See the module docstring."""
-    import torch
-    from stable_baselines3.common.utils import set_random_seed
-
-    from agents.ppo import build_ppo, load_ppo, make_eval_env, make_training_env
-
     command = command if command is not None else shlex.join([sys.executable, *sys.argv])
-    config, run, resumed, hover = _prepare(config_path, overrides, run_dir, resume, command)
-    if config["torch_threads"] is not None:
-        torch.set_num_threads(config["torch_threads"])
-    start_steps = int(run.manifest["num_timesteps"])
-    # a resumed session draws new episodes (seed offset by the steps done), reproducibly
-    seed = config["seed"] + start_steps
-    set_random_seed(seed)
-    tb_dir = str(run.path / rf.TENSORBOARD_DIR)
-
-    venv = make_training_env(
-        config,
-        seed,
-        run.path / rf.VECNORMALIZE_FILE
-        if resumed and (run.manifest["normalize_obs"] or run.manifest["normalize_reward"])
-        else None,
-    )
-    eval_env = None
-    flag = StopFlag()
+    if resume is not None:
+        prepared = _prepare_resume(Path(resume), overrides, trust_pickle)
+    else:
+        prepared = _prepare_new(Path(config_path), overrides, run_dir)
     try:
-        if resumed:
-            model = load_ppo(run.path / rf.MODEL_FILE, config, venv, tensorboard_log=tb_dir)
-        else:
-            model = build_ppo(config, venv, seed=seed, tensorboard_log=tb_dir, hover=hover)
-        start_steps = int(model.num_timesteps)
-        remaining = config["total_timesteps"] - start_steps
-        StopOnSignal, Checkpoint, SaveBest, RecordEval, SeededEval = _callbacks()
-        callbacks = [StopOnSignal(flag)]
-        if config["checkpoint_freq"] > 0:
-            callbacks.append(Checkpoint(run, config["checkpoint_freq"]))
-        if config["eval"]["freq"] > 0:
-            eval_env = make_eval_env(config)
-            callbacks.append(
-                SeededEval(
-                    eval_env,
-                    eval_seed=config["eval"]["seed"],
-                    n_eval_episodes=config["eval"]["episodes"],
-                    eval_freq=max(config["eval"]["freq"] // config["n_envs"], 1),
-                    deterministic=config["eval"]["deterministic"],
-                    log_path=None,
-                    best_model_save_path=None,
-                    callback_on_new_best=SaveBest(run),
-                    callback_after_eval=RecordEval(run),
-                    verbose=config["verbose"],
-                    warn=False,
-                )
-            )
-        status = "finished"
-        if remaining > 0:
-            print(
-                f"[train] {run.path}: {config['env_id']} ({config['action_mode']}), "
-                f"steps {start_steps} -> {config['total_timesteps']}, {config['n_envs']} x {config['vec_env']} envs",
-                flush=True,
-            )
-            with flag if handle_signals else contextlib.nullcontext():
-                try:
-                    model.learn(
-                        remaining,
-                        callback=callbacks,
-                        reset_num_timesteps=not resumed,
-                        tb_log_name="PPO",
-                        progress_bar=progress_bar,
-                    )
-                except KeyboardInterrupt:
-                    flag.signal = flag.signal or signal.SIGINT
-                if flag.signal is not None:
-                    status = "interrupted"
-                run.save(model, status)
-        else:
-            print(f"[train] {run.path}: already at {start_steps} >= total_timesteps {config['total_timesteps']}")
-            run.save(model, status)
-    except BaseException:
-        if "model" in locals():
-            with contextlib.suppress(Exception):
-                run.save(model, "failed" if flag.signal is None else "interrupted")
-        raise
+        result, config = _run(prepared, command, progress_bar, handle_signals)
     finally:
-        venv.close()
-        if eval_env is not None:
-            eval_env.close()
-
-    result = TrainResult(run.path, status, int(model.num_timesteps), flag.signal)
-    if status == "interrupted":
+        prepared.run.lock.release()
+    run = prepared.run
+    if result.status == "interrupted":
         print(
-            f"[train] interrupted at {result.num_timesteps} steps; saved {run.path / rf.MODEL_FILE} and "
-            f"{rf.VECNORMALIZE_FILE}. Continue with: python train.py --resume {run.path}",
+            f"[train] interrupted at {result.num_timesteps} steps; saved {run.path / rf.POLICY_FILE} and "
+            f"{rf.STATS_FILE}. Continue with: python train.py --resume {run.path}",
             file=sys.stderr,
         )
         return result
-    print(f"[train] finished at {result.num_timesteps} steps: {run.path / rf.MODEL_FILE}", flush=True)
+    print(f"[train] finished at {result.num_timesteps} steps: {run.path / rf.POLICY_FILE}", flush=True)
     if compare and config["comparison"]["episodes"] > 0:
         from agents.evaluate import compare as run_comparison
 
@@ -417,9 +465,108 @@ def train(
     return result
 
 
+def _run(prepared: Prepared, command: str, progress_bar: bool, handle_signals: bool) -> tuple[TrainResult, dict]:
+    """Build the envs and the model, record the session, learn, save (the lock is held throughout)."""
+    import torch
+    from stable_baselines3.common.utils import set_random_seed
+
+    from agents.ppo import build_ppo, load_ppo, make_eval_env, make_training_env, restore_ppo
+
+    config, run, state = prepared.config, prepared.run, prepared.state
+    if config["torch_threads"] is not None:
+        torch.set_num_threads(config["torch_threads"])
+    start_steps = state.num_timesteps if state is not None else 0
+    if prepared.pickled:
+        start_steps = int(run.manifest["num_timesteps"])
+    # a resumed session draws new episodes (seed offset by the steps done), reproducibly
+    seed = config["seed"] + start_steps
+    set_random_seed(seed)
+    tb_dir = str(run.path / rf.TENSORBOARD_DIR)
+    needs_stats = config["normalize"]["obs"] or config["normalize"]["reward"]
+    if prepared.pickled:
+        venv = make_training_env(config, seed, stats_path=run.path / rf.VECNORMALIZE_FILE if needs_stats else None)
+    else:
+        venv = make_training_env(config, seed, stats=state.stats if state is not None else None)
+    eval_env = None
+    flag = StopFlag()
+    model = None
+    begun = False  # run.json has this session (before that, a failure leaves the folder as it was)
+    try:
+        if prepared.pickled:
+            model = load_ppo(run.path / rf.MODEL_FILE, config, venv, tensorboard_log=tb_dir)
+        elif state is not None:
+            model = restore_ppo(config, venv, state, seed=seed, tensorboard_log=tb_dir)
+        else:
+            model = build_ppo(config, venv, seed=seed, tensorboard_log=tb_dir, hover=prepared.hover)
+        start_steps = int(model.num_timesteps)
+        continuing = start_steps > 0
+        remaining = config["total_timesteps"] - start_steps
+        StopOnSignal, Checkpoint, SaveBest, RecordEval, SeededEval = _callbacks()
+        callbacks = [StopOnSignal(flag)]
+        if config["checkpoint_freq"] > 0 or config["checkpoint_minutes"] > 0:
+            callbacks.append(Checkpoint(run, config["checkpoint_freq"], SECONDS_PER_MINUTE * config["checkpoint_minutes"]))
+        if config["eval"]["freq"] > 0:
+            eval_env = make_eval_env(config)
+            callbacks.append(
+                SeededEval(
+                    eval_env,
+                    eval_seed=config["eval"]["seed"],
+                    n_eval_episodes=config["eval"]["episodes"],
+                    eval_freq=max(config["eval"]["freq"] // config["n_envs"], 1),
+                    deterministic=config["eval"]["deterministic"],
+                    log_path=None,
+                    best_model_save_path=None,
+                    callback_on_new_best=SaveBest(run),
+                    callback_after_eval=RecordEval(run),
+                    verbose=config["verbose"],
+                    warn=False,
+                )
+            )
+        # everything is loaded: only now does the run folder change
+        run.begin_session(config, command, start_steps, prepared.notes or [])
+        begun = True
+        for note in prepared.notes or []:
+            print(f"[train] {run.path}: {note}", file=sys.stderr, flush=True)
+        status = "finished"
+        if remaining > 0:
+            print(
+                f"[train] {run.path}: {config['env_id']} ({config['action_mode']}), "
+                f"steps {start_steps} -> {config['total_timesteps']}, {config['n_envs']} x {config['vec_env']} envs",
+                flush=True,
+            )
+            with flag if handle_signals else contextlib.nullcontext():
+                try:
+                    model.learn(
+                        remaining,
+                        callback=callbacks,
+                        reset_num_timesteps=not continuing,
+                        tb_log_name="PPO",
+                        progress_bar=progress_bar,
+                    )
+                except KeyboardInterrupt:
+                    flag.signal = flag.signal or signal.SIGINT
+                if flag.signal is not None:
+                    status = "interrupted"
+                run.save(model, status)
+        else:
+            print(f"[train] {run.path}: already at {start_steps} >= total_timesteps {config['total_timesteps']}")
+            run.save(model, status)
+    except BaseException:
+        if begun:
+            with contextlib.suppress(Exception):
+                run.save(model, "failed" if flag.signal is None else "interrupted")
+        raise
+    finally:
+        venv.close()
+        if eval_env is not None:
+            eval_env.close()
+
+    return TrainResult(run.path, status, int(model.num_timesteps), flag.signal), config
+
+
 # ------------------------------------------------------------------ CLI
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="train.py", description="Train a PPO policy on an ODQuad env from a YAML config (configs/ppo_*.yaml)."
     )
     parser.add_argument(
@@ -428,17 +575,25 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help=f"training config (default {DEFAULT_CONFIG.relative_to(DEFAULT_CONFIG.parent.parent)})",
     )
-    parser.add_argument("--total-timesteps", type=int, default=None, help="overall target of env steps of the run")
-    parser.add_argument("--seed", type=int, default=None)
-    parser.add_argument("--n-envs", type=int, default=None)
+    parser.add_argument(
+        "--total-timesteps", type=int_in(1, MAX_TIMESTEPS), default=None, help="overall target of env steps of the run"
+    )
+    parser.add_argument("--seed", type=int_in(0, MAX_SEED), default=None)
+    parser.add_argument("--n-envs", type=int_in(1, MAX_ENVS), default=None)
     parser.add_argument("--vec-env", choices=["dummy", "subproc"], default=None)
-    parser.add_argument("--run-dir", type=Path, default=None, help="run folder (default runs/<config>-<timestamp>)")
+    parser.add_argument("--run-dir", type=output_dir, default=None, help="run folder (default runs/<config>-<timestamp>)")
     parser.add_argument(
         "--resume",
         type=Path,
         default=None,
         metavar="DIR",
         help="continue the run in DIR (its config.yaml; same step counter)",
+    )
+    parser.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="allow --resume from model.zip / vecnormalize.pkl of a folder without policy.pt (pickles run code: "
+        "only for folders you trust)",
     )
     parser.add_argument("--no-progress-bar", action="store_true")
     parser.add_argument(
@@ -448,14 +603,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
     overrides = {key: getattr(args, key) for key in CLI_OVERRIDES}
     if args.resume is not None and (args.config is not None or args.run_dir is not None):
-        print(
-            "error: --resume DIR continues DIR with its own config.yaml; do not pass --config or --run-dir",
-            file=sys.stderr,
-        )
-        return 2
+        return fail(parser.prog, "--resume DIR continues DIR with its own config.yaml; do not pass --config or --run-dir")
     try:
         result = train(
             args.config or DEFAULT_CONFIG,
@@ -464,10 +616,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             resume=args.resume,
             progress_bar=not args.no_progress_bar,
             compare=not args.no_compare,
+            trust_pickle=args.trust_pickle,
         )
     except ValueError as error:  # config, run-folder and env-override errors: a message, no traceback
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+        return fail(parser.prog, str(error))
+    except OSError as error:  # a folder that cannot be written (permissions, disk full, a file in its way)
+        return fail(parser.prog, f"{error.filename or ''}: {error.strerror or error}")
     return result.exit_code
 
 
