@@ -63,6 +63,9 @@ import yaml
 
 from agents import run_folder as rf
 from agents.baseline import BaselineAgent
+from agents.config import MAX_EPISODE_STEPS, MAX_SEED
+from odquad_gym.cli import ArgumentParser, fail, float_in, int_in, output_dir
+from odquad_gym.config import as_float, as_int, parse_yaml
 
 ANALYTIC = "analytic"
 ANALYTIC_NO_COMP = "analytic_no_comp"
@@ -215,6 +218,27 @@ class AgentSpec:
     run: rf.LoadedRun | None = None
 
 
+def episode_seconds(env) -> float:
+    """The longest episode ``env`` runs, s (its step limit, the TimeLimit wrapper's if tighter, times dt)."""
+    base = env.unwrapped
+    limits = [base.max_episode_steps]
+    if env.spec is not None and env.spec.max_episode_steps is not None:
+        limits.append(env.spec.max_episode_steps)
+    limit = getattr(env, "_max_episode_steps", None)  # gymnasium's TimeLimit (max_episode_steps=...)
+    if limit is not None:
+        limits.append(limit)
+    return min(limits) * float(base.dt)
+
+
+def check_skip(env, skip_seconds: float) -> None:
+    """``skip_seconds`` must leave part of every episode to measure."""
+    duration = episode_seconds(env)
+    if skip_seconds >= duration:
+        raise ValueError(
+            f"skip_seconds: {skip_seconds} s skips the whole {duration:g} s episode; it must be < the episode length"
+        )
+
+
 def _make(env_id: str, action_mode: str, overrides: Mapping[str, Any], max_episode_steps: int | None):
     from agents.ppo import make_env
 
@@ -234,13 +258,17 @@ def compare(
     skip_seconds: float = 0.0,
     plots: bool = True,
     stream=sys.stdout,
+    trust_pickle: bool = False,
 ) -> dict[str, Any]:
     """Run the analytic agents and every run on the same seeds; print the table; write outputs to ``out``.
 
     Returns the ``comparison.json`` content. Raises :class:`~agents.run_folder.RunFolderError`
     (a ``ValueError``) for a missing, corrupt or incompatible run before any episode runs.
+    Nothing is unpickled unless ``trust_pickle`` (see :func:`agents.run_folder.load_run`).
     """
     scenario = dict(overrides or {})
+    episodes = as_int("episodes", episodes, 1)
+    skip_seconds = as_float("skip_seconds", skip_seconds, 0.0)
     manifests = [rf.read_manifest(path) for path in runs]
     if env_id is None:
         ids = sorted({m["env_id"] for m in manifests})
@@ -258,7 +286,8 @@ def compare(
         run_overrides = {**dict(manifest.get("env_overrides") or {}), **scenario}
         env = _make(env_id, manifest["action_mode"], run_overrides, max_episode_steps)
         try:
-            loaded, warnings = rf.load_run(path, env, env_id, best=best)
+            check_skip(env, skip_seconds)
+            loaded, warnings = rf.load_run(path, env, env_id, best=best, trust_pickle=trust_pickle)
         except BaseException:
             env.close()
             raise
@@ -279,8 +308,14 @@ def compare(
         analytic.append(AgentSpec(ANALYTIC_FULL, "analytic", "full", {**scenario, "wrench_compensation": True}))
     for spec in analytic:
         env = _make(env_id, spec.action_mode, spec.overrides, max_episode_steps)
-        spec.agent = BaselineAgent.from_env(env)
         envs[spec.name] = env
+        try:
+            check_skip(env, skip_seconds)
+        except ValueError:
+            for made in envs.values():
+                made.close()
+            raise
+        spec.agent = BaselineAgent.from_env(env)
     specs = analytic + specs
     for message in messages:
         print(f"warning: {message}", file=sys.stderr)
@@ -428,24 +463,29 @@ def write_plots(comparison: Mapping[str, Any], results: Mapping[str, Sequence[Ep
 # ------------------------------------------------------------------ CLI
 def _parse_override(text: str) -> tuple[str, Any]:
     key, sep, value = text.partition("=")
-    if not sep or not key:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text[:80]!r}")
     try:
-        return key.strip(), yaml.safe_load(value)
-    except yaml.YAMLError as error:
-        raise argparse.ArgumentTypeError(f"{key}: value {value!r} is not valid YAML ({error})") from None
+        return key.strip(), parse_yaml(value, f"--override {key.strip()}")
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+MAX_EPISODES = 10**6  # a bound that keeps seed + episode within the seeds gymnasium accepts
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="python -m agents.evaluate",
         description="Compare trained runs with the analytic controller on the same seeds.",
     )
     parser.add_argument("--runs", nargs="*", default=[], metavar="DIR", help="train.py run folders")
     parser.add_argument("--env", default=None, help="env id (default: the runs' env, else ODQuad-GraspTransport-v0)")
-    parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--seed", type=int, default=1000, help="episode i uses reset(seed=SEED + i)")
-    parser.add_argument("--out", type=Path, default=None, help="output folder (default out/comparison-<timestamp>)")
+    parser.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=20)
+    parser.add_argument("--seed", type=int_in(0, MAX_SEED), default=1000, help="episode i uses reset(seed=SEED + i)")
+    parser.add_argument(
+        "--out", type=output_dir, default=None, help="output folder (default out/comparison-<timestamp>)"
+    )
     parser.add_argument(
         "--override",
         type=_parse_override,
@@ -454,26 +494,34 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="env config override for every agent (YAML value), e.g. episode_duration=5.0",
     )
-    parser.add_argument("--max-episode-steps", type=int, default=None)
+    parser.add_argument("--max-episode-steps", type=int_in(1, MAX_EPISODE_STEPS), default=None)
     parser.add_argument(
         "--full-baseline",
         action="store_true",
         default=None,
         help="also run the controller through the full-action interface (BaselineAgent, full mode)",
     )
-    parser.add_argument("--best", action="store_true", help="use each run's best_model.zip instead of model.zip")
+    parser.add_argument("--best", action="store_true", help="use each run's best_policy.pt instead of policy.pt")
     parser.add_argument(
-        "--skip", type=float, default=0.0, metavar="SECONDS", help="ignore the first SECONDS of each episode"
+        "--skip",
+        type=float_in(0.0, float("inf")),
+        default=0.0,
+        metavar="SECONDS",
+        help="ignore the first SECONDS of each episode (less than the episode length)",
+    )
+    parser.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="allow run folders without policy.pt: load their model.zip / vecnormalize.pkl, pickles that run "
+        "code (only for folders you trust)",
     )
     parser.add_argument("--no-plots", action="store_true")
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    if args.episodes < 1:
-        print("error: --episodes must be >= 1", file=sys.stderr)
-        return 2
+    parser = build_parser()
+    args = parser.parse_args(argv)
     out = args.out or Path("out") / f"comparison-{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     try:
         compare(
@@ -488,10 +536,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             best=args.best,
             skip_seconds=args.skip,
             plots=not args.no_plots,
+            trust_pickle=args.trust_pickle,
         )
     except ValueError as error:  # RunFolderError, IncompatibleRunError, bad overrides: message, no traceback
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+        return fail(parser.prog, str(error))
+    except OSError as error:  # the output folder cannot be written
+        return fail(parser.prog, f"{error.filename or out}: {error.strerror or error}")
     return 0
 
 

@@ -102,6 +102,10 @@ class IncompatibleRunError(RunFolderError):
     """A run was trained on an environment this installation does not provide (layout, version, spaces)."""
 
 
+class IncompleteSaveError(RunFolderError):
+    """A save was cut short (its files are from two saves, or one is missing): an older save is complete."""
+
+
 class RunFolderBusyError(RunFolderError):
     """Another process holds the run folder's lock."""
 
@@ -386,12 +390,12 @@ def read_state(folder: str | os.PathLike, prefix: str = "", needs_stats: bool = 
     stats = None
     if needs_stats:
         if not paths["stats"].is_file():
-            raise RunFolderError(
+            raise IncompleteSaveError(
                 f"{where} has no {paths['stats'].name} (the observation statistics the policy was trained with)"
             )
         stats = read_stats(paths["stats"], where)
         if int(stats["num_timesteps"]) != state["num_timesteps"]:
-            raise RunFolderError(
+            raise IncompleteSaveError(
                 f"{where}: {paths['policy'].name} (step {state['num_timesteps']}) and {paths['stats'].name} "
                 f"(step {int(stats['num_timesteps'])}) are from different saves (a save was cut short, or one "
                 "is being written now)"
@@ -412,29 +416,34 @@ def checkpoint_prefixes(folder: str | os.PathLike) -> list[str]:
     return [f"{CHECKPOINT_DIR}/ckpt_{n}_" for n in steps]
 
 
-def find_state(folder: str | os.PathLike, needs_stats: bool) -> tuple[SavedState | None, list[str]]:
-    """The newest complete save of a run (the latest files, else the newest readable checkpoint).
+def find_state(
+    folder: str | os.PathLike, needs_stats: bool, recorded_steps: int = 0
+) -> tuple[SavedState | None, list[str]]:
+    """The newest complete save of a run: the latest files, else the newest complete checkpoint.
 
-    Returns (state or None when the run saved nothing yet, notes on what was skipped). A
-    run that saved files of which none is readable raises the latest files' error.
+    Returns (state, or None when the run saved nothing yet; notes on the saves skipped).
+    Only a save cut short (:class:`IncompleteSaveError`, what a kill between two files
+    leaves) is skipped; a corrupt file is damage, not a kill (every file is written
+    atomically), and raises. When no save is complete: None if run.json never recorded one
+    (``recorded_steps`` 0: the first save was cut short), else the error.
     """
     folder = Path(folder)
     notes: list[str] = []
-    first_error: RunFolderError | None = None
+    incomplete: IncompleteSaveError | None = None
     for prefix in ["", *checkpoint_prefixes(folder)]:
         if not artifact_paths(folder, prefix)["policy"].is_file():
             continue
         try:
             state = read_state(folder, prefix, needs_stats)
-        except IncompatibleRunError:
-            raise
-        except RunFolderError as error:
-            first_error = first_error or error
+        except IncompleteSaveError as error:
+            incomplete = incomplete or error
             notes.append(f"skipped {prefix or 'the latest files'}: {error}")
             continue
         return state, notes
-    if first_error is not None:
-        raise first_error
+    if incomplete is not None and recorded_steps > 0:
+        raise incomplete
+    if incomplete is not None:
+        notes.append("no save is complete (the first one was cut short)")
     return None, notes
 
 

@@ -354,7 +354,7 @@ def _prepare_resume(path: Path, overrides, trust_pickle: bool) -> Prepared:
         if manifest.get("status") == "running":
             notes.append("the previous session's process is gone (killed): resumed from its last save")
         needs_stats = bool(config["normalize"]["obs"] or config["normalize"]["reward"])
-        state, skipped = rf.find_state(path, needs_stats)
+        state, skipped = rf.find_state(path, needs_stats, manifest["num_timesteps"])
         notes += skipped
         pickled = False
         if state is None and (path / rf.MODEL_FILE).is_file():

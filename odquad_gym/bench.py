@@ -20,7 +20,6 @@ without the repository's ``agents`` package the row is skipped and says so.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
@@ -34,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from odquad_gym.cli import ArgumentParser, input_file, output_file
 from odquad_gym.config import CONFIG_DIR
 
 SIMULATED_SECONDS = 60.0
@@ -282,10 +282,10 @@ def format_table(results: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--json", type=Path, help="also write the results to this JSON file")
+    parser = ArgumentParser(prog="python -m odquad_gym.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--json", type=output_file, help="also write the results to this JSON file")
     parser.add_argument("--quick", action="store_true", help="fewer repeats and steps (a smoke run)")
-    parser.add_argument("--ppo-config", type=Path, default=DEFAULT_PPO_CONFIG)
+    parser.add_argument("--ppo-config", type=input_file, default=DEFAULT_PPO_CONFIG)
     parser.add_argument("--skip", nargs="*", default=[], choices=["compile", "vec", "ppo"],
                         help="leave out the slow parts")
     args = parser.parse_args(argv)

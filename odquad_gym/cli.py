@@ -17,6 +17,7 @@ from typing import NoReturn
 
 from odquad_gym.config import as_float, as_int
 
+_KEY = "value"  # the key the config checks name; replaced by the option's name in the message
 EXIT_USAGE = 2  # argparse's status for a bad command line; every CLI uses it for bad input
 
 
@@ -36,7 +37,8 @@ def _argument(check):
         try:
             return check(text)
         except ValueError as error:
-            raise argparse.ArgumentTypeError(str(error)) from None
+            # argparse names the option itself: drop the validators' key
+            raise argparse.ArgumentTypeError(str(error).removeprefix(f"{_KEY}: ")) from None
 
     return convert
 
@@ -49,7 +51,7 @@ def int_in(low: int, high: int | None = None):
             value = int(text)
         except ValueError:
             raise ValueError(f"{text[:40]!r} is not an integer") from None
-        return as_int("value", value, low, high)
+        return as_int(_KEY, value, low, high)
 
     convert = _argument(check)
     convert.__name__ = "integer"
@@ -64,7 +66,7 @@ def float_in(low: float, high: float, low_open: bool = False, high_open: bool = 
             value = float(text)
         except ValueError:
             raise ValueError(f"{text[:40]!r} is not a number") from None
-        return as_float("value", value, low, high, low_open, high_open)
+        return as_float(_KEY, value, low, high, low_open, high_open)
 
     convert = _argument(check)
     convert.__name__ = "number"

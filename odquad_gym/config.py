@@ -193,8 +193,12 @@ def as_int(key: str, value: Any, low: int = 0, high: int | None = None) -> int:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
         raise ValueError(f"{key}: expected an integer, got {quote(value)}")
     if value < low or (high is not None and value > high):
-        raise ValueError(f"{key}: {quote(value)} is outside the allowed range [{low}, {high}]")
+        raise ValueError(f"{key}: {quote(value)} is outside the allowed range {_int_range_text(low, high)}")
     return int(value)
+
+
+def _int_range_text(low: int, high: int | None) -> str:
+    return f"[{low}, {high}]" if high is not None else f"[{low}, inf)"
 
 
 # ----------------------------------------------------------------- validators
@@ -266,7 +270,7 @@ def interval(low: float = -np.inf, high: float = np.inf) -> Validator:
 
 
 def integer(low: int = 0, high: int | None = None) -> Validator:
-    return _with_allowed(lambda key, value: as_int(key, value, low, high), f"an integer in [{low}, {high}]")
+    return _with_allowed(lambda key, value: as_int(key, value, low, high), f"an integer in {_int_range_text(low, high)}")
 
 
 def choice(*options: str) -> Validator:

@@ -21,7 +21,6 @@ found, 1 otherwise. ``--episode-duration`` shortens the episodes (more resets).
 
 from __future__ import annotations
 
-import argparse
 import json
 import resource
 import sys
@@ -34,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 import odquad_gym
+from odquad_gym.cli import ArgumentParser, fail, float_in, int_in, output_file
 
 MODES = ("residual", "full")
 INFO_ARRAYS = (
@@ -195,23 +195,34 @@ def _mib(sample: MemorySample) -> str:
     return f"{now} MiB (peak {sample.peak_mib:.1f} MiB)"
 
 
+MAX_SEED = 2**31 - 1  # env seeds: seed + k for k envs stays a valid numpy seed
+MAX_EPISODE_SECONDS = 3600.0  # the env schema's bound of episode_duration
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, required=True, help="policy steps in all")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the actions and of each env's first reset")
-    parser.add_argument("--chunk", type=int, default=500, help="policy steps per env before moving to the next")
-    parser.add_argument("--episode-duration", type=float, default=None, help="every env's episode length, s")
-    parser.add_argument("--ids", nargs="+", default=list(odquad_gym.ENVIRONMENTS), help="env ids (default: all)")
+    parser = ArgumentParser(prog="python -m odquad_gym.soak", description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int_in(1), required=True, help="policy steps in all")
+    parser.add_argument("--seed", type=int_in(0, MAX_SEED), default=0,
+                        help="seed of the actions and of each env's first reset")
+    parser.add_argument("--chunk", type=int_in(1), default=500, help="policy steps per env before moving to the next")
+    parser.add_argument("--episode-duration", type=float_in(0.0, MAX_EPISODE_SECONDS, low_open=True), default=None,
+                        help="every env's episode length, s")
+    parser.add_argument("--ids", nargs="+", default=list(odquad_gym.ENVIRONMENTS), choices=list(odquad_gym.ENVIRONMENTS),
+                        metavar="ID", help=f"env ids (default: all of {list(odquad_gym.ENVIRONMENTS)})")
     parser.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES, help="action modes (default: both)")
-    parser.add_argument("--max-problems", type=int, default=10, help="stop after this many problems")
-    parser.add_argument("--max-rss-growth-mib", type=float, default=100.0, help="allowed RSS growth, warm to end")
-    parser.add_argument("--json", type=Path, default=None, help="also write the report here")
+    parser.add_argument("--max-problems", type=int_in(1), default=10, help="stop after this many problems")
+    parser.add_argument("--max-rss-growth-mib", type=float_in(0.0, float("inf")), default=100.0,
+                        help="allowed RSS growth, warm to end")
+    parser.add_argument("--json", type=output_file, default=None, help="also write the report here")
     args = parser.parse_args(argv)
     report = soak(args.steps, args.seed, args.chunk, args.episode_duration, tuple(args.ids), tuple(args.modes),
                   args.max_problems, args.max_rss_growth_mib)
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps({**asdict(report), "ok": report.ok}, indent=2))
+        try:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(json.dumps({**asdict(report), "ok": report.ok}, indent=2))
+        except OSError as error:
+            return fail(parser.prog, f"{args.json}: {error.strerror or error}")
     return 0 if report.ok else 1
 
 

@@ -179,18 +179,25 @@ def test_corrupt_run_folder_is_a_clear_error(tmp_path, capsys):
         ev.compare([bad_json], episodes=1)
 
     no_model = fake_run(tmp_path / "no_model")
-    with pytest.raises(RunFolderError, match="has no model.zip"):
+    with pytest.raises(RunFolderError, match="has no policy.pt"):
         ev.compare([no_model], episodes=1)
 
-    bad_model = fake_run(tmp_path / "bad_model")
-    (bad_model / rf.MODEL_FILE).write_bytes(b"PK\x03\x04 this is not a zip")
-    with pytest.raises(RunFolderError, match="model.zip is not a readable SB3 PPO model"):
-        ev.compare([bad_model], episodes=1)
+    bad_policy = fake_run(tmp_path / "bad_policy")
+    (bad_policy / rf.POLICY_FILE).write_bytes(b"PK\x03\x04 this is not a zip")
+    with pytest.raises(RunFolderError, match="policy.pt is not a readable weights file"):
+        ev.compare([bad_policy], episodes=1)
     expect_cli_error(
-        ["--runs", str(bad_model), "--episodes", "1", "--out", str(tmp_path / "o")],
+        ["--runs", str(bad_policy), "--episodes", "1", "--out", str(tmp_path / "o")],
         capsys,
-        "not a readable SB3 PPO model",
+        "not a readable weights file",
     )
+
+    bad_model = fake_run(tmp_path / "bad_model")  # a folder of an older version: SB3's zip only
+    (bad_model / rf.MODEL_FILE).write_bytes(b"PK\x03\x04 this is not a zip")
+    with pytest.raises(RunFolderError, match="pass --trust-pickle"):
+        ev.compare([bad_model], episodes=1)
+    with pytest.raises(RunFolderError, match="model.zip is not a readable SB3 PPO model"):
+        ev.compare([bad_model], episodes=1, trust_pickle=True)
 
 
 def test_incompatible_run_is_refused(tmp_path, capsys):

@@ -236,9 +236,12 @@ def test_run_folder_misuse_is_refused(tmp_path, residual_run, capsys):
 def test_corrupt_or_incompatible_trained_run_is_refused(tmp_path, residual_run):
     corrupt = tmp_path / "corrupt"
     shutil.copytree(residual_run.run_dir, corrupt)
-    (corrupt / rf.VECNORMALIZE_FILE).write_bytes(b"\x80\x04 truncated pickle")
-    with pytest.raises(RunFolderError, match="vecnormalize.pkl is corrupt"):
+    (corrupt / rf.STATS_FILE).write_bytes(b"PK\x03\x04 truncated npz")
+    with pytest.raises(RunFolderError, match="vecnormalize.npz is not readable statistics"):
         ev.compare([corrupt], episodes=1, overrides={"episode_duration": 1.0})
+    with pytest.raises(RunFolderError, match="vecnormalize.npz is not readable statistics"):
+        quiet_train(resume=corrupt, overrides={"total_timesteps": 4096})
+    assert manifest(corrupt)["num_timesteps"] == residual_run.num_timesteps  # untouched
 
     incompatible = tmp_path / "incompatible"
     shutil.copytree(residual_run.run_dir, incompatible)
@@ -315,14 +318,9 @@ def test_signal_saves_model_and_statistics(tmp_path, signum, vec_env):
     assert "interrupted at" in output and "--resume" in output
     info = manifest(run_dir)
     assert info["status"] == "interrupted" and info["num_timesteps"] > 128
-    from stable_baselines3 import PPO
-
-    model = PPO.load(run_dir / rf.MODEL_FILE, device="cpu")
-    assert model.num_timesteps == info["num_timesteps"]
-    with open(run_dir / rf.VECNORMALIZE_FILE, "rb") as handle:
-        import pickle
-
-        assert pickle.load(handle).obs_rms.count > 128
+    state = rf.read_state(run_dir)
+    assert state.num_timesteps == info["num_timesteps"]
+    assert state.stats["obs_count"] > 128
     assert not list(run_dir.rglob(".*.tmp"))
     resumed = quiet_train(resume=run_dir, overrides={"total_timesteps": info["num_timesteps"] + 128}, compare=False)
     assert resumed.num_timesteps >= info["num_timesteps"] + 128
