@@ -10,11 +10,11 @@ the curves as JSON next to the figure.
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
 from agents.run_folder import RunFolderError, atomic_write, atomic_write_json
+from odquad_gym.cli import ArgumentParser, fail, output_file
 
 TAGS = {"train": "rollout/ep_rew_mean", "eval": "eval/mean_reward"}
 
@@ -74,18 +74,32 @@ def plot(curves: dict[str, dict], out: Path) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="python -m agents.curves", description=__doc__.splitlines()[0])
     parser.add_argument("--runs", nargs="+", type=Path, required=True)
-    parser.add_argument("--out", type=Path, required=True, help="PNG file (a .json with the data goes next to it)")
+    parser.add_argument(
+        "--out", type=output_file, required=True, help="PNG file (a .json with the data goes next to it)"
+    )
     args = parser.parse_args(argv)
     try:
-        curves = {run.name: read_curves(run) for run in args.runs}
-    except RunFolderError as error:
-        print(f"error: {error}")
-        return 2
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    plot(curves, args.out)
-    atomic_write_json(args.out.with_suffix(".json"), curves)
+        curves = {}
+        for run in args.runs:
+            if not run.is_dir():
+                raise RunFolderError(f"run folder {str(run)!r} {'is not a folder' if run.exists() else 'does not exist'}")
+            try:
+                curves[run.name] = read_curves(run)
+            except RunFolderError:
+                raise
+            except Exception as error:  # noqa: BLE001 - TensorBoard's reader: any failure is an unreadable file
+                raise RunFolderError(
+                    f"{run}: the TensorBoard events under tb/ are unreadable ({type(error).__name__}: {error})"
+                ) from None
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        plot(curves, args.out)
+        atomic_write_json(args.out.with_suffix(".json"), curves)
+    except ValueError as error:
+        return fail(parser.prog, str(error))
+    except OSError as error:
+        return fail(parser.prog, f"{error.filename or args.out}: {error.strerror or error}")
     print(f"wrote {args.out}")
     return 0
 
