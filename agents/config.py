@@ -33,11 +33,11 @@ from typing import Any
 import yaml
 
 from odquad_gym.config import (
-    did_you_mean,
     CONFIG_DIR,
     Validator,
     boolean,
     choice,
+    did_you_mean,
     integer,
     load_yaml,
     number,

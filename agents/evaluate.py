@@ -59,7 +59,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from agents import run_folder as rf
 from agents.baseline import BaselineAgent

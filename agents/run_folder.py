@@ -59,7 +59,7 @@ import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 
@@ -210,8 +210,9 @@ class RunLock:
             os.close(self._descriptor)  # closing the descriptor releases the flock
             self._descriptor = None
 
-    def __enter__(self) -> RunLock:
-        return self.acquire()
+    def __enter__(self) -> Self:
+        self.acquire()
+        return self
 
     def __exit__(self, *exc) -> None:
         self.release()
@@ -731,7 +732,7 @@ def _load_pickled(folder: Path, paths: Mapping[str, Path], env, needs_stats: boo
         raise RunFolderError(f"{where} has no {paths['pickle'].name} (the observation statistics the policy was trained with)")
     try:
         with open(paths["pickle"], "rb") as handle:
-            vec_normalize = pickle.load(handle)  # noqa: S301 - only with --trust-pickle
+            vec_normalize = pickle.load(handle)
     except Exception as error:  # noqa: BLE001
         raise RunFolderError(f"{where}: {paths['pickle'].name} is corrupt ({type(error).__name__}: {quote(str(error))})") from None
     if not isinstance(vec_normalize, VecNormalize):

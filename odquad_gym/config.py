@@ -86,7 +86,8 @@ def parse_yaml(text: str, where: str) -> Any:
     if len(text) > MAX_YAML_BYTES:
         raise ValueError(f"{where}: {len(text)} characters, more than the {MAX_YAML_BYTES} allowed")
     try:
-        return yaml.load(text, Loader=SafeYamlLoader)  # noqa: S506 - SafeYamlLoader is a SafeLoader
+        # SafeYamlLoader is a SafeLoader (plain YAML types only, no Python objects)
+        return yaml.load(text, Loader=SafeYamlLoader)
     except yaml.YAMLError as error:
         message = " ".join(str(error).split())  # one line
         raise ValueError(f"{where} is not valid YAML: {message[: 4 * QUOTE_CHARS]}") from None

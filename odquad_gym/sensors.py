@@ -34,7 +34,6 @@ import numpy as np
 from odquad_gym.config import as_float, check_keys
 from odquad_gym.rotations import body_rate_matrix, euler_rate_matrix, rpy_to_matrix
 
-
 # Upper bound of every noise level and of the outlier magnitude (in the field's unit: m,
 # rad, m/s, rad/s): 1e3 is beyond any sensor worth simulating and far enough below
 # float overflow that q + noise, its squares and the controller's gains stay finite.

@@ -306,14 +306,14 @@ def test_two_concurrent_processes_on_one_folder(tmp_path):
         assert rf.is_locked(run_dir)
         second = subprocess.run(
             [sys.executable, str(ROOT / "train.py"), "--resume", str(run_dir), "--no-progress-bar"],
-            cwd=ROOT, capture_output=True, text=True, timeout=120,
+            cwd=ROOT, capture_output=True, text=True, timeout=120, check=False,
         )
         assert second.returncode == 2, second.stderr
         assert "in use by another train.py" in second.stderr and "Traceback" not in second.stderr
         third = subprocess.run(
             [sys.executable, str(ROOT / "train.py"), "--config", str(config), "--run-dir", str(run_dir),
              "--no-progress-bar"],
-            cwd=ROOT, capture_output=True, text=True, timeout=120,
+            cwd=ROOT, capture_output=True, text=True, timeout=120, check=False,
         )
         assert third.returncode == 2 and "already holds a run" in third.stderr
     finally:
@@ -487,7 +487,7 @@ def test_any_trajectory_exception_ends_the_episode(error):
         env.unwrapped.step(np.zeros(6))
     broken["on"] = False
     env.reset(seed=0)
-    observation, reward, terminated, _, _ = env.step(np.zeros(6))
+    observation, _, terminated, _, _ = env.step(np.zeros(6))
     assert np.all(np.isfinite(observation)) and not terminated
 
 
@@ -557,7 +557,8 @@ def test_every_cli_refuses_bad_arguments_in_one_line(module, argv, match, capsys
 
 def test_soak_cli_in_a_subprocess_is_one_line():
     result = subprocess.run(
-        [sys.executable, "-m", "odquad_gym.soak", "--steps", "0"], cwd=ROOT, capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "odquad_gym.soak", "--steps", "0"],
+        cwd=ROOT, capture_output=True, text=True, timeout=120, check=False,
     )
     assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
 

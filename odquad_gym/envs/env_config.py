@@ -18,12 +18,11 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from odquad_gym.config import (  # noqa: F401 - the validators are re-exported for older imports
+from odquad_gym.config import (
     CONFIG_DIR,
     Validator,
     as_int,
     boolean,
-    check_box,
     check_keys,
     choice,
     integer,
@@ -32,7 +31,6 @@ from odquad_gym.config import (  # noqa: F401 - the validators are re-exported f
     number,
     optional,
     quote,
-    vector,
 )
 from odquad_gym.control.config import ControllerConfig
 from odquad_gym.sensors import SensorNoise
