@@ -123,17 +123,6 @@ def env_id(key: str, value: Any) -> str:
     return value
 
 
-def device(key: str, value: Any) -> str:
-    """cpu, auto or cuda; cuda only where torch sees a GPU (SB3 would fall back to the CPU silently)."""
-    value = choice(*DEVICES)(key, value)
-    if value == "cuda":
-        import torch
-
-        if not torch.cuda.is_available():
-            raise ValueError(f"{key}: 'cuda' but torch sees no CUDA GPU here; use cpu or auto")
-    return value
-
-
 def env_overrides(key: str, value: Any) -> dict:
     if value is None:
         return {}
@@ -155,7 +144,7 @@ SCHEMA: dict[str, Validator] = {
     "n_envs": integer(1, MAX_ENVS),
     "vec_env": choice(*VEC_ENVS),
     "torch_threads": optional(integer(1, 256)),
-    "device": device,
+    "device": choice(*DEVICES),  # cuda needs a GPU where it trains (agents.training), not where it is read
     "verbose": integer(0, 2),
     "normalize": mapping(
         {

@@ -659,22 +659,23 @@ def load_run(
             )
         raise RunFolderError(f"{where} has no {paths['policy'].name}")
     state = read_state(folder, prefix, needs_stats)
-    model = _policy_from_config(folder, state, env, where)
-    vec_normalize = None
-    if needs_stats:
-        vec_normalize = _frozen_vec_normalize(folder, env, state.stats, where)
-    return LoadedRun(folder, name, manifest, model, vec_normalize), warnings
-
-
-def _policy_from_config(folder: Path, state: SavedState, env, where: str):
-    """The SB3 policy PPO builds from the run's config.yaml, with the saved weights."""
     from agents.config import load_config
-    from agents.ppo import build_policy
 
     try:
         config = load_config(folder / CONFIG_FILE)
     except ValueError as error:
         raise RunFolderError(f"{where}: {CONFIG_FILE}: {error}") from None
+    model = _policy_from_config(config, state, env, where)
+    vec_normalize = None
+    if needs_stats:
+        vec_normalize = _frozen_vec_normalize(config, env, state.stats, where)
+    return LoadedRun(folder, name, manifest, model, vec_normalize), warnings
+
+
+def _policy_from_config(config: Mapping[str, Any], state: SavedState, env, where: str):
+    """The SB3 policy PPO builds from the run's config.yaml, with the saved weights."""
+    from agents.ppo import build_policy
+
     policy = build_policy(config, env.observation_space, env.action_space)
     try:
         policy.load_state_dict(state.policy)
@@ -687,13 +688,10 @@ def _policy_from_config(folder: Path, state: SavedState, env, where: str):
     return policy
 
 
-def _frozen_vec_normalize(folder: Path, env, stats, where: str):
+def _frozen_vec_normalize(config: Mapping[str, Any], env, stats, where: str):
     """A VecNormalize around ``env`` with the saved statistics, frozen, raw rewards."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from agents.config import load_config
-
-    config = load_config(folder / CONFIG_FILE)
     vec_normalize = VecNormalize(
         DummyVecEnv([lambda: env]),
         training=False,

@@ -457,10 +457,11 @@ def test_failed_resume_leaves_the_folder_as_it_was(tiny_run, tmp_path, damage):
     else:
         text = (folder / rf.CONFIG_FILE).read_text()
         (folder / rf.CONFIG_FILE).write_text(text.replace("gamma: 0.99", "gamma: 1.5"))
-    before = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+    # every file but the lock (whose holder's pid is the one thing a resume writes first)
+    before = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file() and p.name != rf.LOCK_FILE}
     with pytest.raises(ValueError):
         quiet_train(resume=folder, overrides={"total_timesteps": 4096})
-    after = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file()}
+    after = {p.name: p.read_bytes() for p in folder.iterdir() if p.is_file() and p.name != rf.LOCK_FILE}
     assert after == before
 
 
@@ -577,6 +578,15 @@ def test_cuda_without_a_gpu_is_refused(tmp_path, capsys):
     assert train_main(["--config", str(config), "--run-dir", str(tmp_path / "run"), "--no-progress-bar"]) == 2
     assert "no CUDA GPU" in one_line_error(capsys)
     assert not (tmp_path / "run").exists()
+
+
+def test_a_run_trained_on_a_gpu_evaluates_on_a_cpu(tiny_run, tmp_path):
+    folder = copy_run(tiny_run, tmp_path / "gpu_run")
+    text = (folder / rf.CONFIG_FILE).read_text()
+    (folder / rf.CONFIG_FILE).write_text(text.replace("device: cpu", "device: cuda"))
+    assert "device: cuda" in (folder / rf.CONFIG_FILE).read_text()
+    comparison = ev.compare([folder], episodes=1, overrides=SHORT, stream=io.StringIO())
+    assert comparison["agents"]["gpu_run"]["summary"]["episodes"] == 1
 
 
 @pytest.mark.parametrize(
