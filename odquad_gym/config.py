@@ -178,7 +178,11 @@ def as_float(key: str, value: Any, low: float = -np.inf, high: float = np.inf,
     number = float(value)
     below = number <= low if low_open else number < low
     above = number >= high if high_open else number > high
-    if not np.isfinite(number) or below or above:
+    if not np.isfinite(number):
+        raise ValueError(
+            f"{key}: {quote(value)} is not finite; it must be in the allowed range {_range_text(low, high, low_open, high_open)}"
+        )
+    if below or above:
         raise ValueError(f"{key}: {quote(value)} is outside the allowed range {_range_text(low, high, low_open, high_open)}")
     return number
 
