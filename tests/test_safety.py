@@ -176,6 +176,24 @@ def test_crafted_pickles_are_never_executed_by_evaluate_or_resume(tiny_run, tmp_
     assert marker.exists()
 
 
+def test_trust_pickle_still_reads_folders_of_older_versions(tiny_run, tmp_path):
+    legacy = copy_run(tiny_run, tmp_path / "legacy")
+    for path in legacy.rglob(f"*{rf.POLICY_FILE}"):
+        path.unlink()
+    comparison = ev.compare([legacy], episodes=1, overrides=SHORT, stream=io.StringIO(), trust_pickle=True)
+    assert comparison["agents"]["legacy"]["summary"]["episodes"] == 1
+    resumed = quiet_train(resume=legacy, overrides={"total_timesteps": 384}, trust_pickle=True)
+    assert resumed.num_timesteps >= 384 and (legacy / rf.POLICY_FILE).is_file()  # and now it has the safe files
+
+
+def test_checkpoints_by_wall_clock_time(tmp_path):
+    config = write_config(tmp_path, total_timesteps=1280, checkpoint_freq=0, checkpoint_minutes=0.005)
+    quiet_train(config, run_dir=tmp_path / "run")
+    saved = rf.checkpoint_prefixes(tmp_path / "run")
+    assert len(saved) > 1, saved  # the first rollout's, then by time
+    assert all(rf.read_state(tmp_path / "run", prefix).num_timesteps > 0 for prefix in saved)
+
+
 def test_policy_file_is_read_with_weights_only(tiny_run, tmp_path):
     folder = copy_run(tiny_run, tmp_path / "run")
     marker = tmp_path / "pwned"
