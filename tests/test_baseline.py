@@ -7,7 +7,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import odquad_gym  # noqa: F401 - registers the ids
+import odquad_gym
 from odquad_gym.analysis import linearize, saturation
 from odquad_gym.scenarios import envelope
 

@@ -20,7 +20,6 @@ actuator, ``saturated`` lists it (the map is then only piecewise smooth there).
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from dataclasses import dataclass
@@ -29,6 +28,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from odquad_gym import cli
 from odquad_gym.envs.builder import build_closed_loop
 from odquad_gym.fast import loop_kernels as kernels
 from odquad_gym.params import ODQuadParams
@@ -142,7 +142,7 @@ class LinearizedLoop:
 
     def settle(self, seconds: float) -> float:
         """Fly to the trim; returns max |F(x) - x| there (0 at an exact fixed point)."""
-        self.loop.run(max(int(round(seconds / self.loop.control_period)), 1))
+        self.loop.run(max(round(seconds / self.loop.control_period), 1))
         self._qpos0[:] = self.loop.plant.data.qpos
         x = self.get()
         return float(np.abs(self.step(x) - x).max())
@@ -227,7 +227,7 @@ def analyse(trim: TrimPoint, settle_s: float) -> dict:
 
 
 def main(argv: list[str] | None = None) -> list[dict]:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=None, help="folder for linearization.json (optional)")
     parser.add_argument("--settle", type=float, default=4.0, help="s flown to the trim before linearizing")
     args = parser.parse_args(argv)
@@ -240,7 +240,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
             f"{m['frequency_hz']:.2f} Hz z={m['damping']:.3f} ({'/'.join(m['motion'])}: {', '.join(m['carried_by'][:2])})"
             for m in r["least_damped_modes"][:2]
         )
-        print(f"{r['name']:<20} {str(r['compensation']):<5} {str(r['motor_lag']):<5} {r['spectral_radius']:9.6f}  "
+        print(f"{r['name']:<20} {r['compensation']!s:<5} {r['motor_lag']!s:<5} {r['spectral_radius']:9.6f}  "
               + modes_text + ("" if r["at_trim"] else f"  [not at trim: drift {r['trim_drift']:.1e}]"))
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)

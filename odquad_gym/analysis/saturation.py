@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from odquad_gym import cli
+
 ACTUATORS = ("rotor 1", "rotor 2", "rotor 3", "rotor 4", "servo alpha", "servo beta")
 ALLOCATIONS = {
     "clip": {"allocation": {"priority": False, "servo_achieved_moment": False}},
@@ -47,7 +49,7 @@ def fly(env_id: str, seeds: list[int], controller: dict, window_s: float, overri
                 break
         shares = np.array(shares)
         first = np.argwhere(shares > 0.0)
-        window = shares[-max(int(round(window_s / period)), 1):]
+        window = shares[-max(round(window_s / period), 1):]
         episodes.append({
             "seed": seed,
             "termination_reason": info["termination_reason"] if terminated else "",
@@ -96,7 +98,7 @@ def seed_range(text: str) -> list[int]:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="ODQuad-Hover-v0", help="environment id")
     parser.add_argument("--seeds", type=seed_range, default=seed_range("0:100"), help="A:B or a list")
     parser.add_argument("--allocations", default="clip,priority", help=f"comma-separated, of {sorted(ALLOCATIONS)}")

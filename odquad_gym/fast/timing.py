@@ -7,13 +7,13 @@ overhead vanish; the median over samples ignores scheduler hiccups.
 
 from __future__ import annotations
 
-import argparse
 import time
 from collections.abc import Callable
 from statistics import median
 
 import numpy as np
 
+from odquad_gym import cli
 from odquad_gym.fast import model_kernels
 from odquad_gym.fast.model_kernels import FastODQuadModel, dynamics_terms_into, make_work, warm_up
 from odquad_gym.model import ODQuadModel
@@ -63,7 +63,7 @@ def cache_state() -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fast-samples", type=int, default=FAST_SAMPLES)
     parser.add_argument("--reference-samples", type=int, default=REFERENCE_SAMPLES)
     args = parser.parse_args(argv)

@@ -9,10 +9,9 @@ mapped to SPEC coordinates with qvel = A qd (see :mod:`odquad_gym.plant.plant`).
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
 
+from odquad_gym import cli
 from odquad_gym.model import ODQuadModel
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant.mjcf import SceneGeometry
@@ -52,7 +51,7 @@ def compare(states: int = 200, seed: int = 0) -> dict[str, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--states", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from odquad_gym import cli
 from odquad_gym.closed_loop import ClosedLoop, GraspRule
 from odquad_gym.control import ControllerConfig, MomentumObserver, TwoLoopController
 from odquad_gym.control.config import merge_settings
@@ -177,7 +178,7 @@ def controller_config(overrides: list[dict]) -> ControllerConfig:
 
 
 def base_parser(description: str, default_duration: float) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(description=description)
+    parser = cli.ArgumentParser(description=description)
     parser.add_argument("--out", type=Path, required=True, help="folder for metrics.json and the figures")
     parser.add_argument("--duration", type=float, default=default_duration, help="simulated seconds")
     parser.add_argument("--seed", type=int, default=0, help="first sensor-noise seed (figures are of this one)")

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from odquad_gym import cli
 from odquad_gym.control.config import merge_settings
 from odquad_gym.scenarios.common import controller_override, positive_int
 
@@ -102,8 +103,8 @@ def plot(cells: list[dict], tilts_deg, yaws_deg, path: Path) -> None:
     tilts = [float(t) for t in tilts_deg]
     extent = (tilts[0] - 2.5, tilts[-1] + 2.5, tilts[0] - 2.5, tilts[-1] + 2.5)
     rows = (
-        ("success rate", lambda c: c["successes"] / c["episodes"], dict(vmin=0.0, vmax=1.0, cmap="RdYlGn")),
-        ("worst attitude error (deg)", lambda c: c["worst_att_error_deg"], dict(vmin=0.0, cmap="viridis")),
+        ("success rate", lambda c: c["successes"] / c["episodes"], {"vmin": 0.0, "vmax": 1.0, "cmap": "RdYlGn"}),
+        ("worst attitude error (deg)", lambda c: c["worst_att_error_deg"], {"vmin": 0.0, "cmap": "viridis"}),
     )
     fig, axes = plt.subplots(len(rows), len(yaws_deg), figsize=(3.4 * len(yaws_deg) + 1.2, 6.6), squeeze=False)
     for row, (label, value_of, style) in enumerate(rows):
@@ -144,7 +145,7 @@ def degrees_list(text: str) -> list[float]:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="folder for metrics.json and success.png")
     parser.add_argument("--seeds", type=positive_int, default=10, help="episode seeds per cell (0 .. N-1)")
     parser.add_argument("--first-seed", type=int, default=0, help="first episode seed")

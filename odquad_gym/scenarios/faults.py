@@ -10,13 +10,13 @@ from the fault's onset on. Writes ``faults.json`` and ``faults.md`` (the README'
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from odquad_gym import cli
 from odquad_gym.control.config import merge_settings
 from odquad_gym.scenarios.common import controller_override, positive_int
 
@@ -100,7 +100,7 @@ def describe(episodes: list[dict], onset_s: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="folder for faults.json and faults.md")
     parser.add_argument("--seeds", type=positive_int, default=2, help="episode seeds per case (0 .. N-1)")
     parser.add_argument(

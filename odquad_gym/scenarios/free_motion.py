@@ -14,8 +14,8 @@ from odquad_gym.plant import SceneGeometry
 from odquad_gym.scenarios.common import (
     aggregate,
     base_parser,
-    controller_config,
     build_loop,
+    controller_config,
     plot_joints,
     plot_reference,
     plot_tracking_errors,
