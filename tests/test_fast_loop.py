@@ -160,3 +160,12 @@ def test_fast_loop_equals_the_reference_while_the_allocation_saturates(priority,
         assert np.array_equal(fast_period.saturation, ref_period.saturation)
         assert np.abs(fast_period.applied_mean - ref_period.applied_mean).max() <= 1e-9
     assert_same(reference, fast)
+
+
+def test_the_kernel_allocates_in_the_controller_s_priority_order():
+    from odquad_gym.control.controller import ALLOCATION_PRIORITY
+    from odquad_gym.fast import loop_kernels
+
+    assert [tuple(range(first, last + 1)) for first, last in loop_kernels.ALLOCATION_PRIORITY_RANGES] == list(
+        ALLOCATION_PRIORITY
+    )

@@ -20,6 +20,10 @@ from odquad_gym.rotations import euler_rate_matrix
 from odquad_gym.sensors import Measurement
 from odquad_gym.trajectories import Reference
 
+# rows of the rotor-frame wrench [f_z, m_x, m_y, m_z], highest priority first:
+# total thrust; roll and pitch moments; the drag (yaw) moment
+ALLOCATION_PRIORITY = ((0,), (1, 2), (3,))
+
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
     """Wrap to [-pi, pi): yaw errors across the +-pi seam stay small."""
@@ -181,14 +185,15 @@ class TwoLoopController:
         if cfg.allocation_priority and not feasible:
             thrusts = prioritized_thrusts(self._allocation_inverse, wrench_rotor, self.params.max_thrust)
         else:
-            thrusts = self.allocation_demand
+            thrusts = demand
         thrusts = np.clip(thrusts, 0.0, self.params.max_thrust)
         if cfg.servo_achieved_moment:
             moment_world = rotation2 @ (self.params.allocation_matrix[1:4] @ thrusts)
         axes = self.model.rotational_axes(q)
         torques = eta_joints - axes[6:8] @ moment_world
         max_torque = self.params.max_joint_torque
-        self.saturated = np.concatenate([(demand < 0.0) | (demand > self.params.max_thrust), np.abs(torques) > max_torque])
+        rotor_beyond = (demand < 0.0) | (demand > self.params.max_thrust)
+        self.saturated = np.concatenate([rotor_beyond, np.abs(torques) > max_torque])
         return ActuatorCommand(thrusts, np.clip(torques, -max_torque, max_torque))
 
 
@@ -213,7 +218,7 @@ def prioritized_thrusts(allocation_inverse: np.ndarray, wrench_rotor: np.ndarray
     here) and the vehicle survives a short loss of yaw, not of roll/pitch.
     """
     thrusts = np.zeros(len(wrench_rotor))
-    for group in ((0,), (1, 2), (3,)):
+    for group in ALLOCATION_PRIORITY:
         direction = allocation_inverse[:, group] @ wrench_rotor[list(group)]
         thrusts = thrusts + largest_step(thrusts, direction, max_thrust) * direction
     return thrusts

@@ -120,6 +120,9 @@ NORMAL_DRAWS = 14
 NOISE_WIDTH = NORMAL_DRAWS + 4
 REFERENCE_WIDTH = 18  # the trajectory-output order: p_d, v_d, a_d, phi_d, phid_d, phidd_d
 
+# TwoLoopController's ALLOCATION_PRIORITY as (first, last) rows of the rotor wrench
+ALLOCATION_PRIORITY_RANGES = ((0, 0), (1, 2), (3, 3))
+
 # modes of the policy input
 MODE_BASELINE = 0
 MODE_CORRECTION = 1
@@ -246,7 +249,7 @@ def _prioritized_thrusts(inverse, wrench_rotor, max_thrust, thrusts, direction):
     ``direction`` (4) is scratch."""
     for i in range(4):
         thrusts[i] = 0.0
-    for first, last in ((0, 0), (1, 2), (3, 3)):
+    for first, last in ALLOCATION_PRIORITY_RANGES:
         for i in range(4):
             acc = 0.0
             for j in range(first, last + 1):
