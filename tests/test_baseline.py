@@ -97,3 +97,16 @@ def test_linearization_is_stable_and_rotor_lag_takes_the_damping():
         assert result["at_trim"] and result["stable"] and not result["saturated"]
         assert np.allclose(result["thrusts_at_trim_N"], odquad_gym.params.ODQuadParams.default().hover_thrust)
     assert with_lag["least_damped_modes"][0]["damping"] < 0.3 < without_lag["least_damped_modes"][0]["damping"]
+
+
+def test_a_smooth_pitched_user_reference_holds_where_the_clip_lost_it():
+    """A user trajectory= holding the platform near 8 deg pitch: seeds 7 and 15 were lost
+    (attitude_error / position_error within 1.2 s) with the per-rotor clip."""
+    from odquad_gym.trajectories import SumOfSines
+
+    pitched = SumOfSines(
+        (0.0, 0.0, 1.2), (0.0, np.radians(8.0), 0.0),
+        [[0.05, 0.05, 0.02, np.radians(1.0), np.radians(1.0), np.radians(5.0)]], [0.2],
+    )
+    assert zero_residual_outcomes("ODQuad-Hover-v0", [7, 15], trajectory=pitched) == ["", ""]
+    assert all(zero_residual_outcomes("ODQuad-Hover-v0", [7, 15], trajectory=pitched, controller=CLIP))
