@@ -110,3 +110,14 @@ def test_a_smooth_pitched_user_reference_holds_where_the_clip_lost_it():
     )
     assert zero_residual_outcomes("ODQuad-Hover-v0", [7, 15], trajectory=pitched) == ["", ""]
     assert all(zero_residual_outcomes("ODQuad-Hover-v0", [7, 15], trajectory=pitched, controller=CLIP))
+
+
+def test_fault_table_cases_end_as_reported():
+    from odquad_gym.scenarios import faults
+
+    survived = faults.fly_case("ODQuad-Hover-v0", faults._rotor(0.2), [0], faults.ONSET_S)
+    assert survived[0]["survived"] and 5.0 < survived[0]["worst_pos_error_mm"] < 100.0
+    lost = faults.fly_case("ODQuad-Hover-v0", faults._rotor(1.0), [0], faults.ONSET_S)
+    assert not lost[0]["survived"] and lost[0]["end_s"] > faults.ONSET_S
+    assert faults.describe(lost, faults.ONSET_S).startswith("1/1 terminated (attitude_error")
+    assert faults.describe(survived, faults.ONSET_S).startswith("survived: ")

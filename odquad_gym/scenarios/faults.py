@@ -22,6 +22,7 @@ from odquad_gym.scenarios.common import controller_override, positive_int
 
 ONSET_S = 2.0  # s: hover and track faults start once the initial transient is over
 CARRY_ONSET_S = 18.0  # s: grasp-transport faults start in the loaded hover, after the lift
+LIFT_S = 12.0  # s: the lift of the default grasp path, where a heavy object's weight is taken
 HOVER_TRACK = ("ODQuad-Hover-v0", "ODQuad-Track-v0")
 GRASP = ("ODQuad-GraspTransport-v0",)
 
@@ -37,7 +38,7 @@ def _servo(stuck: bool, strength: float = 0.5, start: float = ONSET_S) -> dict:
     }
 
 
-# (label, env ids, overrides)
+# (label, env ids, overrides[, onset s]); the onset defaults to ONSET_S (CARRY_ONSET_S for GRASP)
 CASES = (
     ("one rotor -20 % thrust", HOVER_TRACK, _rotor(0.2)),
     ("one rotor -50 % thrust", HOVER_TRACK, _rotor(0.5)),
@@ -52,8 +53,8 @@ CASES = (
     ("position outliers 1 % x 0.1 m", HOVER_TRACK, {"sensor_noise": {"outlier_probability": 0.01, "outlier_magnitude": 0.1}}),
     ("position outliers 5 % x 0.2 m", HOVER_TRACK, {"sensor_noise": {"outlier_probability": 0.05, "outlier_magnitude": 0.2}}),
     ("sensor noise x 3", HOVER_TRACK, {"sensor_noise_scale_range": [3.0, 3.0]}),
-    ("object 1.5 kg", GRASP, {"fault_object_probability": 1.0, "fault_object_mass_range": [1.5, 1.5]}),
-    ("object 2.2 kg", GRASP, {"fault_object_probability": 1.0, "fault_object_mass_range": [2.2, 2.2]}),
+    ("object 1.5 kg", GRASP, {"fault_object_probability": 1.0, "fault_object_mass_range": [1.5, 1.5]}, LIFT_S),
+    ("object 2.2 kg", GRASP, {"fault_object_probability": 1.0, "fault_object_mass_range": [2.2, 2.2]}, LIFT_S),
     ("rotor -30 % while carrying", GRASP, _rotor(0.3, CARRY_ONSET_S)),
     ("servo stuck while carrying", GRASP, _servo(stuck=True, start=CARRY_ONSET_S)),
 )
@@ -116,10 +117,10 @@ def main(argv: list[str] | None = None) -> dict:
     seeds = list(range(args.seeds))
     results = []
     try:
-        for label, env_ids, overrides in CASES:
+        for label, env_ids, overrides, *onset_given in CASES:
             row = {"case": label, "overrides": overrides, "envs": {}}
             for env_id in env_ids:
-                onset = CARRY_ONSET_S if env_id in GRASP else ONSET_S
+                onset = onset_given[0] if onset_given else CARRY_ONSET_S if env_id in GRASP else ONSET_S
                 episodes = fly_case(env_id, {**overrides, "controller": controller}, seeds, onset)
                 row["envs"][env_id] = {"onset_s": onset, "episodes": episodes, "summary": describe(episodes, onset)}
             results.append(row)
