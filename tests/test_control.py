@@ -162,3 +162,14 @@ def test_clip_allocation_is_the_per_rotor_clip(model, params):
     command = controller.allocate(q, 4 * params.hover_thrust, np.array([0.1, -0.2, 2.0]), np.zeros(2))
     assert np.array_equal(command.thrusts, np.clip(controller.allocation_demand, 0.0, params.max_thrust))
     assert controller.saturated[:4].any()
+
+
+def test_case_study_report_reads_the_metrics_it_tabulates(tmp_path):
+    from odquad_gym.scenarios import report
+
+    free_motion.main(["--out", str(tmp_path / "free"), "--duration", "4", "--seeds", "2", "--no-figures"])
+    text = report.main(["--free", str(tmp_path / "free"), "--grasp", str(tmp_path / "none"),
+                        "--grasp-off", str(tmp_path / "none")])
+    metrics = json.loads((tmp_path / "free" / "metrics.json").read_text())
+    row = next(line for line in text.splitlines() if line.startswith("| max position error"))
+    assert f"{metrics['median']['max_pos_err_mm'][0]:.1f}" in row and row.count("–") >= 2
