@@ -119,5 +119,5 @@ def test_fault_table_cases_end_as_reported():
     assert survived[0]["survived"] and 5.0 < survived[0]["worst_pos_error_mm"] < 100.0
     lost = faults.fly_case("ODQuad-Hover-v0", faults._rotor(1.0), [0], faults.ONSET_S)
     assert not lost[0]["survived"] and lost[0]["end_s"] > faults.ONSET_S
-    assert faults.describe(lost, faults.ONSET_S).startswith("1/1 terminated (attitude_error")
-    assert faults.describe(survived, faults.ONSET_S).startswith("survived: ")
+    assert faults.describe(lost).startswith("1/1 terminated (attitude_error; at 2.")
+    assert faults.describe(survived).startswith("survived: ")

@@ -2,10 +2,13 @@
 
     python -m odquad_gym.scenarios.faults --out docs/faults [--seeds 2] [--controller KEY=VALUE]
 
-Each case is an env id with fault overrides (probability 1, fixed parameters, onset at
-``ONSET_S``), flown with the zero residual on ``--seeds`` episode seeds. An episode
-survives when it is not terminated. The worst position and attitude errors are taken
-from the fault's onset on. Writes ``faults.json`` and ``faults.md`` (the README's table).
+Each case is an env id with fault overrides (probability 1, fixed parameters; a rotor or
+servo fault starts at ``ONSET_S``, while carrying at ``CARRY_ONSET_S``; sensor faults,
+noise and gusts act from the start, a gust at a random time), flown with the zero
+residual on ``--seeds`` episode seeds. An episode survives when it is not terminated.
+The worst position and attitude errors are taken from the onset on (from ``ONSET_S``,
+after the initial transient, for what acts from the start). Writes ``faults.json`` and
+``faults.md`` (the README's table).
 """
 
 from __future__ import annotations
@@ -22,7 +25,6 @@ from odquad_gym.scenarios.common import controller_override, positive_int
 
 ONSET_S = 2.0  # s: hover and track faults start once the initial transient is over
 CARRY_ONSET_S = 18.0  # s: grasp-transport faults start in the loaded hover, after the lift
-LIFT_S = 12.0  # s: the lift of the default grasp path, where a heavy object's weight is taken
 HOVER_TRACK = ("ODQuad-Hover-v0", "ODQuad-Track-v0")
 GRASP = ("ODQuad-GraspTransport-v0",)
 
@@ -38,25 +40,26 @@ def _servo(stuck: bool, strength: float = 0.5, start: float = ONSET_S) -> dict:
     }
 
 
-# (label, env ids, overrides[, onset s]); the onset defaults to ONSET_S (CARRY_ONSET_S for GRASP)
+FROM_START = None  # the case's condition acts from t = 0 (sensor faults, noise, gusts, a heavy object)
+# (label, env ids, overrides, onset s or FROM_START)
 CASES = (
-    ("one rotor -20 % thrust", HOVER_TRACK, _rotor(0.2)),
-    ("one rotor -50 % thrust", HOVER_TRACK, _rotor(0.5)),
-    ("one rotor dead", HOVER_TRACK, _rotor(1.0)),
-    ("gimbal servo stuck", HOVER_TRACK, _servo(stuck=True)),
-    ("gimbal servo at 30 % strength", HOVER_TRACK, _servo(stuck=False, strength=0.3)),
-    ("gimbal servo at 5 % strength", HOVER_TRACK, _servo(stuck=False, strength=0.05)),
-    ("gust up to 5 N", HOVER_TRACK, {"gust_force_max": 5.0, "gust_probability": 1.0}),
-    ("gust up to 20 N (the maximum)", HOVER_TRACK, {"gust_force_max": 20.0, "gust_probability": 1.0}),
-    ("pose dropout 50 % of samples", HOVER_TRACK, {"sensor_noise": {"dropout_probability": 0.5}}),
-    ("pose dropout 90 % of samples", HOVER_TRACK, {"sensor_noise": {"dropout_probability": 0.9}}),
-    ("position outliers 1 % x 0.1 m", HOVER_TRACK, {"sensor_noise": {"outlier_probability": 0.01, "outlier_magnitude": 0.1}}),
-    ("position outliers 5 % x 0.2 m", HOVER_TRACK, {"sensor_noise": {"outlier_probability": 0.05, "outlier_magnitude": 0.2}}),
-    ("sensor noise x 3", HOVER_TRACK, {"sensor_noise_scale_range": [3.0, 3.0]}),
-    ("object 1.5 kg", GRASP, {"fault_object_probability": 1.0, "fault_object_mass_range": [1.5, 1.5]}, LIFT_S),
-    ("object 2.2 kg", GRASP, {"fault_object_probability": 1.0, "fault_object_mass_range": [2.2, 2.2]}, LIFT_S),
-    ("rotor -30 % while carrying", GRASP, _rotor(0.3, CARRY_ONSET_S)),
-    ("servo stuck while carrying", GRASP, _servo(stuck=True, start=CARRY_ONSET_S)),
+    ("one rotor -20 % thrust", HOVER_TRACK, _rotor(0.2), ONSET_S),
+    ("one rotor -50 % thrust", HOVER_TRACK, _rotor(0.5), ONSET_S),
+    ("one rotor dead", HOVER_TRACK, _rotor(1.0), ONSET_S),
+    ("gimbal servo stuck", HOVER_TRACK, _servo(stuck=True), ONSET_S),
+    ("gimbal servo at 30 % strength", HOVER_TRACK, _servo(stuck=False, strength=0.3), ONSET_S),
+    ("gimbal servo at 5 % strength", HOVER_TRACK, _servo(stuck=False, strength=0.05), ONSET_S),
+    ("gust up to 5 N", HOVER_TRACK, {"gust_force_max": 5.0, "gust_probability": 1.0}, FROM_START),
+    ("gust up to 20 N (the maximum)", HOVER_TRACK, {"gust_force_max": 20.0, "gust_probability": 1.0}, FROM_START),
+    ("pose dropout 50 % of samples", HOVER_TRACK, {"sensor_noise": {"dropout_probability": 0.5}}, FROM_START),
+    ("pose dropout 90 % of samples", HOVER_TRACK, {"sensor_noise": {"dropout_probability": 0.9}}, FROM_START),
+    ("position outliers 1 % x 0.1 m", HOVER_TRACK, {"sensor_noise": {"outlier_probability": 0.01, "outlier_magnitude": 0.1}}, FROM_START),
+    ("position outliers 5 % x 0.2 m", HOVER_TRACK, {"sensor_noise": {"outlier_probability": 0.05, "outlier_magnitude": 0.2}}, FROM_START),
+    ("sensor noise x 3", HOVER_TRACK, {"sensor_noise_scale_range": [3.0, 3.0]}, FROM_START),
+    ("object 1.5 kg", GRASP, {"fault_object_probability": 1.0, "fault_object_mass_range": [1.5, 1.5]}, FROM_START),
+    ("object 2.2 kg", GRASP, {"fault_object_probability": 1.0, "fault_object_mass_range": [2.2, 2.2]}, FROM_START),
+    ("rotor -30 % while carrying", GRASP, _rotor(0.3, CARRY_ONSET_S), CARRY_ONSET_S),
+    ("servo stuck while carrying", GRASP, _servo(stuck=True, start=CARRY_ONSET_S), CARRY_ONSET_S),
 )
 
 
@@ -88,16 +91,16 @@ def fly_case(env_id: str, overrides: dict, seeds: list[int], onset_s: float) -> 
     return out
 
 
-def describe(episodes: list[dict], onset_s: float) -> str:
-    """One table cell: survived with error ranges, or the reasons and times after the onset."""
+def describe(episodes: list[dict]) -> str:
+    """One table cell: survived with error ranges, or the reasons and the times of the end."""
     lost = [e for e in episodes if not e["survived"]]
     if not lost:
         pos = [e["worst_pos_error_mm"] for e in episodes]
         att = [e["worst_att_error_deg"] for e in episodes]
         return f"survived: {min(pos):.0f}-{max(pos):.0f} mm, {min(att):.1f}-{max(att):.1f} deg"
     reasons = ", ".join(sorted({e["termination_reason"] for e in lost}))
-    after = ", ".join(f"{e['end_s'] - onset_s:.1f}" for e in lost)
-    return f"{len(lost)}/{len(episodes)} terminated ({reasons}; {after} s after the onset)"
+    ends = ", ".join(f"{e['end_s']:.1f}" for e in lost)
+    return f"{len(lost)}/{len(episodes)} terminated ({reasons}; at {ends} s)"
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -117,12 +120,12 @@ def main(argv: list[str] | None = None) -> dict:
     seeds = list(range(args.seeds))
     results = []
     try:
-        for label, env_ids, overrides, *onset_given in CASES:
-            row = {"case": label, "overrides": overrides, "envs": {}}
+        for label, env_ids, overrides, onset in CASES:
+            row = {"case": label, "overrides": overrides, "onset_s": onset, "envs": {}}
             for env_id in env_ids:
-                onset = onset_given[0] if onset_given else CARRY_ONSET_S if env_id in GRASP else ONSET_S
-                episodes = fly_case(env_id, {**overrides, "controller": controller}, seeds, onset)
-                row["envs"][env_id] = {"onset_s": onset, "episodes": episodes, "summary": describe(episodes, onset)}
+                episodes = fly_case(env_id, {**overrides, "controller": controller}, seeds,
+                                    ONSET_S if onset is FROM_START else onset)
+                row["envs"][env_id] = {"episodes": episodes, "summary": describe(episodes)}
             results.append(row)
             print(f"{label}: " + "; ".join(f"{k.split('-')[1]} {v['summary']}" for k, v in row["envs"].items()))
     except ValueError as error:
@@ -130,10 +133,12 @@ def main(argv: list[str] | None = None) -> dict:
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "faults.json").write_text(json.dumps({"seeds": seeds, "controller_overrides": controller,
                                                       "cases": results}, indent=1))
-    lines = ["| fault | env | outcome (zero residual, seeds " + ", ".join(map(str, seeds)) + ") |", "|---|---|---|"]
+    lines = ["| fault | env | from | outcome (zero residual, seeds " + ", ".join(map(str, seeds)) + ") |",
+             "|---|---|---|---|"]
     for row in results:
+        start = "the start" if row["onset_s"] is FROM_START else f"{row['onset_s']:g} s"
         for env_id, result in row["envs"].items():
-            lines.append(f"| {row['case']} | {env_id.split('-')[1]} | {result['summary']} |")
+            lines.append(f"| {row['case']} | {env_id.split('-')[1]} | {start} | {result['summary']} |")
     (args.out / "faults.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {(args.out / 'faults.md').resolve()}")
     return {"cases": results}
