@@ -26,7 +26,16 @@ from typing import Any
 import numpy as np
 import yaml
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+# configs/ sits at the repository root in a checkout; a wheel ships the same files inside the
+# package as odquad_gym/configs (setup.py maps them there), which is looked up first
+CONFIG_DIR = next(
+    (
+        folder
+        for folder in (Path(__file__).resolve().parent / "configs", Path(__file__).resolve().parent.parent / "configs")
+        if folder.is_dir()
+    ),
+    Path(__file__).resolve().parent / "configs",
+)
 
 # The largest config of the project is ~5 KB; 1 MiB leaves room for any hand-written one
 # and bounds what a crafted file can make the parser build.

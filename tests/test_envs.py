@@ -397,16 +397,38 @@ def test_human_render_without_display_raises_clearly(monkeypatch):
         gym.make("ODQuad-Hover-v0", render_mode="human")
 
 
-def test_record_script_writes_a_gif(tmp_path):
+def _record_or_skip(*args, **kwargs):
     from odquad_gym.envs.record import record
 
     try:
-        frames = record("ODQuad-Hover-v0", tmp_path / "episode.gif", seconds=0.1, every=1, width=64, height=48)
+        return record(*args, progress_bar=False, **kwargs)
     except RuntimeError as error:
         if "offscreen renderer" in str(error):
             pytest.skip(f"no OpenGL backend for MuJoCo on this machine: {error}")
         raise
+
+
+def test_record_script_writes_a_gif(tmp_path):
+    frames = _record_or_skip("ODQuad-Hover-v0", tmp_path / "episode.gif", seconds=0.1, every=1, width=64, height=48)
     from PIL import Image
 
     with Image.open(tmp_path / "episode.gif") as image:
         assert image.size == (64, 48) and image.n_frames == frames == 6
+
+
+def test_record_script_writes_an_mp4_with_every_policy_step(tmp_path):
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    out = tmp_path / "episode.mp4"
+    frames = _record_or_skip("ODQuad-Hover-v0", out, seconds=0.2, width=64, height=48)
+    reader = imageio_ffmpeg.read_frames(str(out))
+    meta = next(reader)  # the first item is the stream's metadata
+    decoded = sum(1 for _ in reader)
+    assert tuple(meta["size"]) == (64, 48) and meta["fps"] == pytest.approx(50.0)
+    assert decoded == frames == 11  # the reset frame and one per policy step (0.2 s at 50 Hz)
+
+
+def test_record_refuses_an_unknown_format_before_rendering(tmp_path):
+    from odquad_gym.envs.record import record
+
+    with pytest.raises(ValueError, match="ending in one of"):
+        record("ODQuad-Hover-v0", tmp_path / "episode.avi", seconds=0.1)

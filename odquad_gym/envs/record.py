@@ -1,13 +1,21 @@
-"""Record a baseline (zero-residual) episode of an ODQuad env to an animated GIF.
+"""Record a baseline (zero-residual) episode of an ODQuad env to an MP4 video or an animated GIF.
 
-    python -m odquad_gym.envs.record --env ODQuad-GraspTransport-v0 --out episode.gif --seconds 5
+    python -m odquad_gym.envs.record --env ODQuad-GraspTransport-v0 --seconds 20            # runs/episode-<time>.mp4
+    python -m odquad_gym.envs.record --env ODQuad-Hover-v0 --out runs/hover.gif --seconds 5
 
 Renders one frame per policy step (``render_mode="rgb_array"``, camera ``tracking``)
-with an all-zero residual action, i.e. the paper's baseline controller alone, and
-writes them with Pillow (GIF frame delays are multiples of 10 ms, so ``--every``
-keeps one frame in N: the default 2 gives 25 fps at the 50 Hz policy rate). The episode
-stops early if it terminates. Headless Linux needs ``MUJOCO_GL=egl`` (set by default
-when no display is present).
+with an all-zero residual action, i.e. the paper's baseline controller alone, with a
+progress bar over the simulated time. The format follows the file's suffix:
+
+* ``.mp4`` (the default): H.264 through imageio-ffmpeg, which ships its own ffmpeg
+  binary (``pip install "odquad-gym[video]"``); every policy step is a frame (50 fps);
+* ``.gif``: Pillow. GIF frame delays are multiples of 10 ms, so ``--every`` keeps one
+  frame in N (the GIF default 2 gives 25 fps at the 50 Hz policy rate); GIFs are
+  several times larger than the MP4 of the same episode.
+
+The episode stops early if it terminates. Headless Linux needs ``MUJOCO_GL=egl`` (set by
+default when no display is present). The default output goes under the output root
+(:mod:`odquad_gym.outputs`).
 """
 
 from __future__ import annotations
@@ -17,51 +25,120 @@ import sys
 from pathlib import Path
 
 import odquad_gym  # noqa: F401  (registers the envs, sets MUJOCO_GL before mujoco loads)
+from odquad_gym.outputs import timestamped
+
+FORMATS = (".mp4", ".gif")
+# frames kept per policy step by default: MP4 plays any rate; GIF delays are multiples of 10 ms (20 ms = 50 Hz
+# is one, but browsers slow GIF delays under 20 ms down and the file is twice the size: one frame in 2)
+DEFAULT_EVERY = {".mp4": 1, ".gif": 2}
+# H.264 in yuv420p needs even frame sizes; imageio-ffmpeg would otherwise rescale to multiples of 16
+MP4_MACRO_BLOCK = 2
+MP4_QUALITY = 7  # imageio-ffmpeg's 0..10 scale: 7 keeps the drone's edges sharp at ~1/10 of the GIF's size
 
 
-def record(env_id: str, out: Path, seconds: float, seed: int = 0, every: int = 2,
-           width: int = 480, height: int = 360) -> int:
-    """Write the GIF; returns the number of frames written."""
+class _GifWriter:
+    def __init__(self, path: Path, fps: float):
+        self.path, self.fps, self.frames = path, fps, []
+
+    def append(self, frame) -> None:
+        from PIL import Image
+
+        self.frames.append(Image.fromarray(frame))
+
+    def close(self) -> None:
+        first, *rest = self.frames
+        first.save(self.path, save_all=True, append_images=rest, duration=round(1000 / self.fps), loop=0,
+                   optimize=False)
+
+
+class _Mp4Writer:
+    def __init__(self, path: Path, fps: float, width: int, height: int):
+        try:
+            import imageio_ffmpeg
+        except ImportError:
+            raise RuntimeError(
+                'MP4 output needs imageio-ffmpeg: pip install "odquad-gym[video]" (or write a .gif)'
+            ) from None
+        self._writer = imageio_ffmpeg.write_frames(
+            str(path), (width, height), fps=fps, quality=MP4_QUALITY, macro_block_size=MP4_MACRO_BLOCK
+        )
+        self._writer.send(None)  # start ffmpeg
+
+    def append(self, frame) -> None:
+        self._writer.send(frame)
+
+    def close(self) -> None:
+        self._writer.close()
+
+
+def record(env_id: str, out: Path, seconds: float, seed: int = 0, every: int | None = None,
+           width: int = 480, height: int = 360, progress_bar: bool = True) -> int:
+    """Write the video (format from ``out``'s suffix); returns the number of frames written."""
     import gymnasium as gym
     import numpy as np
-    from PIL import Image
+    from tqdm import tqdm
 
+    out = Path(out)
+    suffix = out.suffix.lower()
+    if suffix not in FORMATS:
+        raise ValueError(f"--out: expected a file ending in one of {FORMATS}, got {str(out)!r}")
     if seconds <= 0:
         raise ValueError(f"--seconds: expected a positive duration, got {seconds}")
+    every = DEFAULT_EVERY[suffix] if every is None else every
     if every < 1:
         raise ValueError(f"--every: expected an integer >= 1, got {every}")
+    if suffix == ".mp4" and (width % MP4_MACRO_BLOCK or height % MP4_MACRO_BLOCK):
+        raise ValueError(f"--width/--height: an MP4 needs even sizes, got {width} x {height}")
     env = gym.make(env_id, action_mode="residual", render_mode="rgb_array", render_width=width, render_height=height)
-    env.reset(seed=seed)
-    steps = round(seconds / env.unwrapped.dt)
-    frames = [env.render()]
-    zero = np.zeros(env.action_space.shape, dtype=np.float32)
-    for step in range(steps):
-        _, _, terminated, truncated, info = env.step(zero)
-        if (step + 1) % every == 0:
-            frames.append(env.render())
-        if terminated or truncated:
-            print(f"episode ended at t={info['time']:.2f} s ({info['termination_reason'] or 'time limit'})")
-            break
-    env.close()
-    images = [Image.fromarray(frame) for frame in frames]
-    out.parent.mkdir(parents=True, exist_ok=True)
-    images[0].save(out, save_all=True, append_images=images[1:], duration=round(1000 * env.unwrapped.dt * every),
-                   loop=0, optimize=False)
-    return len(images)
+    try:
+        env.reset(seed=seed)
+        dt = env.unwrapped.dt
+        steps = round(seconds / dt)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        fps = 1.0 / (dt * every)
+        writer = _Mp4Writer(out, fps, width, height) if suffix == ".mp4" else _GifWriter(out, fps)
+        count = 0
+
+        def add(frame) -> None:
+            nonlocal count
+            writer.append(frame)
+            count += 1
+
+        add(env.render())
+        zero = np.zeros(env.action_space.shape, dtype=np.float32)
+        with tqdm(total=steps, desc=f"recording {env_id}", unit="step", disable=not progress_bar,
+                  file=sys.stderr) as bar:
+            for step in range(steps):
+                _, _, terminated, truncated, info = env.step(zero)
+                bar.update()
+                if (step + 1) % every == 0:
+                    add(env.render())
+                if terminated or truncated:
+                    bar.write(f"episode ended at t={info['time']:.2f} s ({info['termination_reason'] or 'time limit'})")
+                    break
+        writer.close()
+    finally:
+        env.close()
+    return count
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="ODQuad-GraspTransport-v0", help="registered env id")
-    parser.add_argument("--out", type=Path, required=True, help="GIF file to write")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="file to write, .mp4 or .gif (default: runs/episode-<time>.mp4 under the output root)")
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds to record")
     parser.add_argument("--seed", type=int, default=0, help="reset seed")
-    parser.add_argument("--every", type=int, default=2, help="keep one frame every N policy steps")
+    parser.add_argument("--every", type=int, default=None,
+                        help="keep one frame every N policy steps (default 1 for MP4, 2 for GIF)")
     parser.add_argument("--width", type=int, default=480, help="image width, px")
     parser.add_argument("--height", type=int, default=360, help="image height, px")
+    parser.add_argument("--no-progress-bar", action="store_true")
     args = parser.parse_args(argv)
-    count = record(args.env, args.out, args.seconds, args.seed, args.every, args.width, args.height)
-    print(f"wrote {args.out} ({count} frames)")
+    out = (args.out or timestamped("episode", ".mp4")).resolve()
+    count = record(args.env, out, args.seconds, args.seed, args.every, args.width, args.height,
+                   progress_bar=not args.no_progress_bar)
+    print(f"wrote {out} ({count} frames)")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,32 @@
+"""Where the project's commands write by default: one output root.
+
+Every command that writes (``train.py`` run folders, ``agents.evaluate`` comparisons,
+``odquad_gym.envs.record`` videos, ``agents.curves`` plots) defaults to a path under
+:func:`output_root`: ``runs/`` in the current directory (gitignored in the repository),
+or the folder named by the environment variable ``ODQUAD_OUTPUT_DIR``. Paths are made
+absolute here, so the commands can print where the files are, whatever the caller's
+working directory.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+from pathlib import Path
+
+OUTPUT_DIR_ENV = "ODQUAD_OUTPUT_DIR"
+DEFAULT_OUTPUT_DIR = "runs"
+TIMESTAMP_FORMAT = "%Y%m%d-%H%M%S"
+
+
+def output_root() -> Path:
+    """``$ODQUAD_OUTPUT_DIR`` if set (and not empty), else ``./runs``; absolute, not created."""
+    return Path(os.environ.get(OUTPUT_DIR_ENV) or DEFAULT_OUTPUT_DIR).expanduser().resolve()
+
+
+def timestamped(name: str, suffix: str = "") -> Path:
+    """``output_root() / f"{name}-<YYYYmmdd-HHMMSS>{suffix}"``: a default output path that does not collide."""
+    return output_root() / f"{name}-{_dt.datetime.now().strftime(TIMESTAMP_FORMAT)}{suffix}"
+
+
+__all__ = ["DEFAULT_OUTPUT_DIR", "OUTPUT_DIR_ENV", "output_root", "timestamped"]
