@@ -21,6 +21,15 @@ Scenario overrides (``--override key=value``, YAML values; train.py passes the r
 ``env_overrides``) apply to every agent, on top of a run's own overrides; the analytic
 agents set ``wrench_compensation`` themselves.
 
+**One reward for every row.** Returns are comparable only under one reward, so the
+``reward_*`` keys are the same for all agents: by default (``reward="run"``) those of the
+first run's training config (``env_overrides``), with the env's defaults for the keys it
+does not set; ``reward="env"`` takes the env's defaults for all of them; a
+``--override reward_...`` wins over both. The table's second line and
+``comparison.json["reward"]`` say which reward was used. A run trained with another
+reward is scored with this one (the line names it). So ``python -m agents.evaluate --runs
+RUN`` gives the analytic rows the same returns as train.py's final table of ``RUN``.
+
 Metrics, per episode over its policy steps (after ``--skip`` seconds), then averaged
 over episodes (``comparison.json`` also keeps every episode and the worst one):
 
@@ -39,7 +48,8 @@ The **RMS 6-DoF tracking error** is the pair (pos_rms mm, att_rms deg); the tabl
 both and their change vs ``analytic`` in percent (negative = smaller error). Episodes
 that terminate early count with the steps they flew (and as failures in ``success``).
 
-Outputs in ``--out`` (default ``out/comparison-<timestamp>``): ``comparison.json``,
+Outputs in ``--out`` (default ``runs/comparison-<timestamp>`` under the output root, see
+:mod:`odquad_gym.outputs`): ``comparison.json``,
 ``comparison.png`` (bar charts of the metrics, mean and standard deviation over
 episodes) and ``errors_first_episode.png`` (position and attitude error norms over time
 on the first seed). A missing, corrupt or incompatible run folder is refused with a
@@ -49,9 +59,9 @@ message (exit status 2), see :mod:`agents.run_folder`.
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
 import io
 import sys
+import textwrap
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -65,6 +75,7 @@ from agents.baseline import BaselineAgent
 from agents.config import MAX_EPISODE_STEPS, MAX_SEED
 from odquad_gym.cli import ArgumentParser, fail, float_in, int_in, output_dir
 from odquad_gym.config import as_float, as_int, parse_yaml
+from odquad_gym.outputs import timestamped
 
 ANALYTIC = "analytic"
 ANALYTIC_NO_COMP = "analytic_no_comp"
@@ -83,6 +94,59 @@ METRICS = (
     ("return", "return", "", 1),
 )
 DELTA_METRICS = ("pos_rms_mm", "att_rms_deg")
+# the printed table: key, short title (units on a line of their own); the max attitude and joint errors stay in
+# comparison.json and comparison.png, so that the table fits a 120-column terminal
+TABLE_COLUMNS = (
+    ("success", "success"),
+    ("pos_rms_mm", "pos RMS"),
+    ("pos_max_mm", "pos max"),
+    ("att_rms_deg", "att RMS"),
+    ("joint_rms_deg", "jnt RMS"),
+    ("energy_Ns", "energy"),
+    ("return", "return"),
+)
+TABLE_WIDTH = 120  # characters, the widest line of format_table
+AGENT_NAME_WIDTH = 36  # characters; longer run names are shortened in the middle (comparison.json keeps them)
+
+REWARD_PREFIX = "reward_"  # the env config keys of the reward (configs/env/*.yaml, "--- reward")
+REWARD_SOURCES = ("run", "env")
+
+
+def reward_keys(overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """The reward part of a set of env overrides."""
+    return {key: value for key, value in overrides.items() if key.startswith(REWARD_PREFIX)}
+
+
+def shared_reward(
+    manifests: Sequence[Mapping[str, Any]], scenario: Mapping[str, Any], source: str = "run"
+) -> tuple[dict[str, Any], str]:
+    """The reward overrides every agent is scored with, and a sentence saying which reward that is."""
+    if source not in REWARD_SOURCES:
+        raise ValueError(f"reward: expected one of {REWARD_SOURCES}, got {source!r}")
+    explicit = reward_keys(scenario)
+    if source == "run" and manifests:
+        trained = reward_keys(manifests[0].get("env_overrides") or {})
+        origin = f"the training config of run {manifests[0].get('config_name', '?')!r}"
+    else:
+        trained, origin = {}, "the env's defaults (configs/env/*.yaml)"
+    reward = {**trained, **explicit}
+    text = f"reward for every row: {origin}"
+    if explicit:
+        text += f", overridden by {_format_keys(explicit)}"
+    if reward:
+        text += f"; {_format_keys(reward)}, env defaults for the other reward_* keys"
+    others = [
+        m.get("config_name", "?")
+        for m in manifests[1:]
+        if {**reward_keys(m.get("env_overrides") or {}), **explicit} != reward
+    ]
+    if others:
+        text += f" (runs {others} were trained with another reward)"
+    return reward, text
+
+
+def _format_keys(values: Mapping[str, Any]) -> str:
+    return ", ".join(f"{key}={value}" for key, value in values.items())
 
 
 # ------------------------------------------------------------------ episodes
@@ -258,8 +322,11 @@ def compare(
     plots: bool = True,
     stream=sys.stdout,
     trust_pickle: bool = False,
+    reward: str = "run",
 ) -> dict[str, Any]:
     """Run the analytic agents and every run on the same seeds; print the table; write outputs to ``out``.
+
+    ``reward`` ("run" or "env") picks the one reward all rows are scored with (module docstring).
 
     Returns the ``comparison.json`` content. Raises :class:`~agents.run_folder.RunFolderError`
     (a ``ValueError``) for a missing, corrupt or incompatible run before any episode runs.
@@ -275,6 +342,7 @@ def compare(
             raise ValueError(f"the runs were trained on different envs {ids}: pass --env")
         env_id = ids[0] if ids else "ODQuad-GraspTransport-v0"
     rf.env_version(env_id)
+    reward_overrides, reward_text = shared_reward(manifests, scenario, reward)
 
     # load every run first: a bad folder fails before hours of episodes
     specs: list[AgentSpec] = []
@@ -282,7 +350,8 @@ def compare(
     names: set[str] = set()
     messages: list[str] = []
     for path, manifest in zip(runs, manifests):
-        run_overrides = {**dict(manifest.get("env_overrides") or {}), **scenario}
+        own = {k: v for k, v in dict(manifest.get("env_overrides") or {}).items() if not k.startswith(REWARD_PREFIX)}
+        run_overrides = {**own, **reward_overrides, **scenario}
         env = _make(env_id, manifest["action_mode"], run_overrides, max_episode_steps)
         try:
             check_skip(env, skip_seconds)
@@ -299,12 +368,13 @@ def compare(
         envs[name] = env
     if full_baseline is None:
         full_baseline = any(m["action_mode"] == "full" for m in manifests)
+    shared = {**reward_overrides, **scenario}
     analytic = [
-        AgentSpec(ANALYTIC, "analytic", "residual", {**scenario, "wrench_compensation": True}),
-        AgentSpec(ANALYTIC_NO_COMP, "analytic", "residual", {**scenario, "wrench_compensation": False}),
+        AgentSpec(ANALYTIC, "analytic", "residual", {**shared, "wrench_compensation": True}),
+        AgentSpec(ANALYTIC_NO_COMP, "analytic", "residual", {**shared, "wrench_compensation": False}),
     ]
     if full_baseline:
-        analytic.append(AgentSpec(ANALYTIC_FULL, "analytic", "full", {**scenario, "wrench_compensation": True}))
+        analytic.append(AgentSpec(ANALYTIC_FULL, "analytic", "full", {**shared, "wrench_compensation": True}))
     for spec in analytic:
         env = _make(env_id, spec.action_mode, spec.overrides, max_episode_steps)
         envs[spec.name] = env
@@ -340,6 +410,7 @@ def compare(
         "max_episode_steps": max_episode_steps,
         "skip_seconds": skip_seconds,
         "reference": ANALYTIC,
+        "reward": {"source": reward, "overrides": reward_overrides, "description": reward_text},
         "definitions": {
             "success": "percent of episodes that reached the time limit without termination",
             "pos_rms_mm": "RMS over time of |p_d - p| (norm), mm; 6-DoF tracking error, position part",
@@ -378,36 +449,47 @@ def compare(
         rf.atomic_write_json(out / "comparison.json", comparison)
         if plots:
             write_plots(comparison, results, out)
-        print(f"wrote {out / 'comparison.json'}" + (" and PNG plots" if plots else ""), file=stream)
+        print(f"wrote {out.resolve() / 'comparison.json'}" + (" and PNG plots" if plots else ""), file=stream)
     return comparison
 
 
 # ------------------------------------------------------------------ output
+def _short(name: str, width: int = AGENT_NAME_WIDTH) -> str:
+    if len(name) <= width:
+        return name
+    head = (width - 1) // 2
+    return f"{name[:head]}~{name[len(name) - (width - 1 - head):]}"
+
+
 def format_table(comparison: Mapping[str, Any]) -> str:
-    header = ["agent"] + [f"{title} ({unit})" if unit else title for _, title, unit, _ in METRICS]
-    header += [f"d{name.split('_')[0]} RMS vs analytic" for name in DELTA_METRICS]
-    rows = [header]
+    """The comparison as text: a title, the reward line, then one row per agent (at most TABLE_WIDTH wide)."""
+    units = {key: unit for key, _, unit, _ in METRICS}
+    decimals = {key: places for key, _, _, places in METRICS}
+    header = ["agent"] + [title for _, title in TABLE_COLUMNS] + [f"d{k.split('_')[0]} RMS" for k in DELTA_METRICS]
+    unit_row = [""] + [units[key] for key, _ in TABLE_COLUMNS] + ["%"] * len(DELTA_METRICS)
+    rows = [header, unit_row]
     for name, entry in comparison["agents"].items():
         summary = entry["summary"]
-        row = [name]
-        for key, _, _, decimals in METRICS:
-            row.append(f"{summary[key]:.{decimals}f}")
+        row = [_short(name)] + [f"{summary[key]:.{decimals[key]}f}" for key, _ in TABLE_COLUMNS]
         for key in DELTA_METRICS:
             delta = entry["delta_vs_analytic_pct"][key]
-            row.append("-" if name == comparison["reference"] or delta is None else f"{delta:+.1f} %")
+            row.append("-" if name == comparison["reference"] or delta is None else f"{delta:+.1f}")
         rows.append(row)
     widths = [max(len(r[i]) for r in rows) for i in range(len(header))]
     lines = [
-        "  ".join(cell.rjust(w) if i else cell.ljust(w) for i, (cell, w) in enumerate(zip(row, widths))) for row in rows
+        "  ".join(cell.rjust(w) if i else cell.ljust(w) for i, (cell, w) in enumerate(zip(row, widths))).rstrip()
+        for row in rows
     ]
-    lines.insert(1, "  ".join("-" * w for w in widths))
+    lines.insert(2, "  ".join("-" * w for w in widths))
     title = (
         f"{comparison['env_id']}: {comparison['episodes']} episodes, seeds {comparison['seeds'][0]}.."
-        f"{comparison['seeds'][-1]} (mean over episodes; 6-DoF RMS tracking error = pos RMS + att RMS)"
+        f"{comparison['seeds'][-1]}, means over episodes; 6-DoF RMS error = pos RMS + att RMS; d: change vs analytic"
         if comparison["seeds"]
         else comparison["env_id"]
     )
-    return "\n".join([title, *lines])
+    reward = comparison.get("reward", {}).get("description")
+    reward_lines = textwrap.wrap(reward, TABLE_WIDTH, subsequent_indent="  ") if reward else []
+    return "\n".join([*textwrap.wrap(title, TABLE_WIDTH, subsequent_indent="  "), *reward_lines, *lines])
 
 
 def _png(figure) -> bytes:
@@ -483,7 +565,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=20)
     parser.add_argument("--seed", type=int_in(0, MAX_SEED), default=1000, help="episode i uses reset(seed=SEED + i)")
     parser.add_argument(
-        "--out", type=output_dir, default=None, help="output folder (default out/comparison-<timestamp>)"
+        "--out", type=output_dir, default=None, help="output folder (default runs/comparison-<timestamp>, output root)"
+    )
+    parser.add_argument(
+        "--reward",
+        choices=REWARD_SOURCES,
+        default="run",
+        help="one reward for every row: the first run's training-config reward (default) or the env's default",
     )
     parser.add_argument(
         "--override",
@@ -521,7 +609,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    out = args.out or Path("out") / f"comparison-{_dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    out = (args.out or timestamped("comparison")).resolve()
     try:
         compare(
             args.runs,
@@ -536,6 +624,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             skip_seconds=args.skip,
             plots=not args.no_plots,
             trust_pickle=args.trust_pickle,
+            reward=args.reward,
         )
     except ValueError as error:  # RunFolderError, IncompatibleRunError, bad overrides: message, no traceback
         return fail(parser.prog, str(error))

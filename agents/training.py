@@ -59,8 +59,8 @@ from agents.config import (
     validate_config,
 )
 from odquad_gym.cli import ArgumentParser, fail, int_in, output_dir
+from odquad_gym.outputs import timestamped
 
-RUNS_DIR = Path("runs")
 SECONDS_PER_MINUTE = 60.0
 
 
@@ -267,8 +267,7 @@ class RunFolder:
 
 
 def default_run_dir(config_path: Path) -> Path:
-    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
-    return RUNS_DIR / f"{config_path.stem}-{stamp}"
+    return timestamped(config_path.stem)  # <output root>/<config>-<timestamp>, absolute
 
 
 def _new_manifest(config: Mapping[str, Any], config_name: str, signature: dict, total: int) -> dict[str, Any]:
@@ -379,7 +378,7 @@ def _prepare_resume(path: Path, overrides, trust_pickle: bool) -> Prepared:
 def _prepare_new(config_path: Path, overrides, run_dir) -> Prepared:
     config = load_config(config_path, overrides)
     _check_device(config["device"])
-    path = Path(run_dir) if run_dir is not None else default_run_dir(config_path)
+    path = Path(run_dir).resolve() if run_dir is not None else default_run_dir(config_path)
     where = f"run folder {str(path)!r}"
     if path.exists() and not path.is_dir():
         raise TrainingError(f"{where} is a file, not a folder; choose another --run-dir")

@@ -127,7 +127,17 @@ def test_full_interface_baseline_row_is_measured_on_request():
     row = comparison["agents"][ev.ANALYTIC_FULL]
     assert row["action_mode"] == "full" and row["summary"]["episodes"] == 1
     table = ev.format_table(comparison)
-    assert ev.ANALYTIC_FULL in table and "pos RMS (mm)" in table
+    assert ev.ANALYTIC_FULL in table and "pos RMS" in table
+
+
+def test_comparison_table_fits_the_terminal_with_a_long_run_name():
+    comparison = ev.compare([], env_id=HOVER, episodes=1, seed=1, overrides=SHORT, plots=False, stream=io.StringIO())
+    long_name = "ppo_residual_grasp_fine_with_a_long_suffix-20250101-120000"
+    comparison["agents"][long_name] = comparison["agents"][ev.ANALYTIC_NO_COMP]
+    table = ev.format_table(comparison)
+    assert max(len(line) for line in table.splitlines()) <= ev.TABLE_WIDTH
+    assert "reward for every row: the env's defaults" in table
+    assert long_name[:10] in table and long_name[-6:] in table
 
 
 # ------------------------------------------------------------------ run folder errors

@@ -133,6 +133,40 @@ def test_trained_residual_policy_evaluates_through_agents_evaluate(residual_run,
     assert "run[best]" in best["agents"]
 
 
+SHARP_REWARD = {"reward_position_scale": 0.01, "reward_attitude_scale_deg": 1.0}
+
+
+def test_evaluate_scores_every_row_with_the_runs_reward_as_train_py_does(tmp_path):
+    """The analytic row's return is the same in train.py's final table and in agents.evaluate's."""
+    raw_overrides = {"episode_duration": 1.0, **SHARP_REWARD}
+    config = write_config(tmp_path, total_timesteps=256, env_overrides=raw_overrides)
+    trained = quiet_train(config, run_dir=tmp_path / "run", compare=True)
+    episodes, seed = 1, 1000  # SMALL["comparison"], what train.py ran
+    # the documented evaluate command: the run only, the scenario's episode length, no reward override
+    evaluated = ev.compare(
+        [trained.run_dir], episodes=episodes, seed=seed, overrides={"episode_duration": 1.0}, stream=io.StringIO()
+    )
+    for comparison in (trained.comparison, evaluated):
+        assert comparison["reward"]["overrides"] == SHARP_REWARD
+        assert "training config of run 'ppo_test'" in format_reward(comparison)
+    for name in (ev.ANALYTIC, ev.ANALYTIC_NO_COMP, "run"):
+        train_return = trained.comparison["agents"][name]["summary"]["return"]
+        assert evaluated["agents"][name]["summary"]["return"] == pytest.approx(train_return, rel=1e-12)
+    # the env's default reward is a different number for the same episodes
+    default = ev.compare(
+        [trained.run_dir], episodes=episodes, seed=seed, overrides={"episode_duration": 1.0}, plots=False,
+        stream=io.StringIO(), reward="env",
+    )
+    assert default["reward"]["overrides"] == {}
+    assert default["agents"][ev.ANALYTIC]["summary"]["return"] != pytest.approx(
+        evaluated["agents"][ev.ANALYTIC]["summary"]["return"], rel=1e-3
+    )
+
+
+def format_reward(comparison: dict) -> str:
+    return ev.format_table(comparison).splitlines()[1]
+
+
 def test_loaded_run_applies_the_saved_statistics(residual_run):
     from agents.ppo import make_env
 
