@@ -1,5 +1,6 @@
 """Training curves of run folders: mean episode return against env steps and wall-clock time.
 
+    python -m agents.curves --runs runs/A [runs/B ...]            # writes runs/A/curves.png (+ curves.json)
     python -m agents.curves --runs runs/A [runs/B ...] --out docs/results/training_curves.png
 
 Reads each run's TensorBoard events (``tb/``): ``rollout/ep_rew_mean`` (training
@@ -17,6 +18,7 @@ from agents.run_folder import RunFolderError, atomic_write, atomic_write_json
 from odquad_gym.cli import ArgumentParser, fail, output_file
 
 TAGS = {"train": "rollout/ep_rew_mean", "eval": "eval/mean_reward"}
+DEFAULT_FILE = "curves.png"  # in the first run folder, with the run's other outputs
 
 
 def read_curves(run_dir: Path) -> dict[str, dict[str, list[float]]]:
@@ -49,6 +51,7 @@ def plot(curves: dict[str, dict], out: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import EngFormatter
 
     figure, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     for label, run in curves.items():
@@ -58,6 +61,8 @@ def plot(curves: dict[str, dict], out: Path) -> None:
                 axes[0].plot(curve["steps"], curve["value"], style, label=f"{label} ({name})", markersize=3)
                 axes[1].plot([t / 60 for t in curve["wall_s"]], curve["value"], style, label=f"{label} ({name})",
                              markersize=3)
+    # 200k, 1M instead of matplotlib's default "1e6" offset text, which sits on top of the axis label
+    axes[0].xaxis.set_major_formatter(EngFormatter(sep=""))
     axes[0].set_xlabel("env steps")
     axes[1].set_xlabel("wall-clock (min)")
     for ax in axes:
@@ -77,9 +82,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = ArgumentParser(prog="python -m agents.curves", description=__doc__.splitlines()[0])
     parser.add_argument("--runs", nargs="+", type=Path, required=True)
     parser.add_argument(
-        "--out", type=output_file, required=True, help="PNG file (a .json with the data goes next to it)"
+        "--out", type=output_file, default=None,
+        help="PNG file, a .json with the data goes next to it (default: RUN/curves.png of the first run)",
     )
     args = parser.parse_args(argv)
+    out = (args.out or args.runs[0] / DEFAULT_FILE).resolve()
     try:
         curves = {}
         for run in args.runs:
@@ -93,14 +100,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise RunFolderError(
                     f"{run}: the TensorBoard events under tb/ are unreadable ({type(error).__name__}: {error})"
                 ) from None
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        plot(curves, args.out)
-        atomic_write_json(args.out.with_suffix(".json"), curves)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        plot(curves, out)
+        atomic_write_json(out.with_suffix(".json"), curves)
     except ValueError as error:
         return fail(parser.prog, str(error))
     except OSError as error:
-        return fail(parser.prog, f"{error.filename or args.out}: {error.strerror or error}")
-    print(f"wrote {args.out}")
+        return fail(parser.prog, f"{error.filename or out}: {error.strerror or error}")
+    print(f"wrote {out} and {out.with_suffix('.json')}")
     return 0
 
 
