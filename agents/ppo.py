@@ -36,28 +36,17 @@ ACTIVATION_NAMES = {
 
 
 # ------------------------------------------------------------------ schedules
-class LinearSchedule:
-    """``initial`` at progress_remaining = 1 (step 0) to ``final`` at 0 (``total_timesteps``); picklable."""
-
-    def __init__(self, initial: float, final: float) -> None:
-        self.initial = float(initial)
-        self.final = float(final)
-
-    def __call__(self, progress_remaining: float) -> float:
-        return self.final + (self.initial - self.final) * float(progress_remaining)
-
-    def __repr__(self) -> str:
-        return f"LinearSchedule(initial={self.initial}, final={self.final})"
-
-
 def make_schedule(spec: float | Mapping[str, Any] | None):
-    """A validated schedule spec -> float (constant) or :class:`LinearSchedule`; None stays None."""
+    """A validated schedule spec -> float (constant) or SB3's ``LinearSchedule`` from ``initial`` at step 0
+    (progress_remaining 1) to ``final`` at ``total_timesteps`` (``end_fraction=1``); None stays None."""
     if spec is None or isinstance(spec, (int, float)):
         return None if spec is None else float(spec)
     if spec["type"] == "constant":
         return float(spec["value"])
     if spec["type"] == "linear":
-        return LinearSchedule(spec["initial"], spec["final"])
+        from stable_baselines3.common.utils import LinearSchedule
+
+        return LinearSchedule(float(spec["initial"]), float(spec["final"]), end_fraction=1.0)
     raise ValueError(f"schedule type {spec['type']!r} is not one of ['constant', 'linear']")
 
 
@@ -180,9 +169,9 @@ def make_eval_env(config: Mapping[str, Any]):
 def hover_action(env) -> np.ndarray:
     """Full-mode action of the hover command (4 x hover thrust, zero servo torque), in [-1, 1]."""
     base = env.unwrapped
-    command = np.concatenate([np.full(4, base.params.hover_thrust), np.zeros(2)])
-    lower, upper = base.loop.actuator_lower, base.loop.actuator_upper
-    return 2.0 * (command - lower) / (upper - lower) - 1.0
+    params = base.params
+    lower, upper = params.actuator_lower, params.actuator_upper
+    return 2.0 * (params.hover_command - lower) / (upper - lower) - 1.0
 
 
 # ------------------------------------------------------------------ model

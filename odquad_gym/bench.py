@@ -9,36 +9,34 @@ Measures on this machine, in one run, and prints a table (medians over repeats):
   controller, MuJoCo) on the grasp-transport case study for 60 simulated seconds;
 * ``env_steps_per_s``: one ``ODQuad-GraspTransport-v0``, residual mode, random actions;
 * ``vec_env_steps_per_s``: the fastest of the SB3 vectorized set-ups tried (named);
-* ``ppo_steps_per_s``: SB3 PPO training on the default config (configs/ppo_residual_grasp.yaml),
-  with the split between collecting rollouts and the gradient updates;
 * ``compile_s``: Numba compile time of every kernel on a cold cache, and from the cache.
 
 Nothing here is a test: the machines are shared, so read the medians and the ratios.
-This is the one module of the package that imports ``agents`` (for the PPO row), lazily;
-without the repository's ``agents`` package the row is skipped and says so.
+The PPO row (``ppo_steps_per_s``) belongs to the agents layer: ``python -m agents.bench``
+runs everything here and adds it (this module imports nothing above the envs).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from statistics import median
 from typing import Any
 
 import numpy as np
 
-from odquad_gym.cli import ArgumentParser, input_file, output_file
-from odquad_gym.config import CONFIG_DIR
+from odquad_gym.cli import ArgumentParser, output_file
 
 SIMULATED_SECONDS = 60.0
 ENV_ID = "ODQuad-GraspTransport-v0"
-DEFAULT_PPO_CONFIG = CONFIG_DIR / "ppo_residual_grasp.yaml"
+SKIPPABLE = ("compile", "vec")  # the slow parts --skip can leave out
 TARGETS = {  # issue #6
     "closed_loop_rtf": ">= 100",
     "closed_loop_step_us": "<= 10",
@@ -190,48 +188,6 @@ def vec_env_steps_per_s(steps: int) -> dict[str, Any]:
     return {"vec_env_steps_per_s": rates[best], "vec_env_setup": best, "vec_env_all": rates}
 
 
-def ppo_steps_per_s(config_path: Path, rollouts: int) -> dict[str, Any]:
-    """PPO.learn for ``rollouts`` rollouts of the default config; time split by a callback."""
-    try:
-        from agents.config import load_config
-        from agents.ppo import build_ppo, make_training_env
-    except ImportError as error:
-        return {"ppo_skipped": f"agents package not importable ({error}); run from the repository root"}
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    class RolloutTimer(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            self.rollout_s = 0.0
-            self._start = 0.0
-
-        def _on_rollout_start(self) -> None:
-            self._start = time.perf_counter()
-
-        def _on_rollout_end(self) -> None:
-            self.rollout_s += time.perf_counter() - self._start
-
-        def _on_step(self) -> bool:
-            return True
-
-    config = load_config(config_path)
-    venv = make_training_env(config, seed=0)
-    model = build_ppo(config, venv, seed=0)
-    timer = RolloutTimer()
-    steps = rollouts * config["n_steps"] * config["n_envs"]
-    start = time.perf_counter()
-    model.learn(total_timesteps=steps, callback=timer, progress_bar=False)
-    wall = time.perf_counter() - start
-    venv.close()
-    return {
-        "ppo_steps_per_s": steps / wall,
-        "ppo_config": str(config_path.name),
-        "ppo_rollout_fraction": timer.rollout_s / wall,
-        "ppo_collect_steps_per_s": steps / timer.rollout_s,
-        "ppo_update_s_per_rollout": (wall - timer.rollout_s) / rollouts,
-    }
-
-
 _WARM_UP = (
     "import time; t = time.perf_counter(); "
     "from odquad_gym.fast.closed_loop import warm_up; warm_up(); "
@@ -251,7 +207,8 @@ def compile_seconds() -> dict[str, float]:
     return {"compile_s_cold": times[0], "compile_s_cached": times[1]}
 
 
-def format_table(results: dict[str, Any]) -> str:
+def format_table(results: dict[str, Any], extra_rows: Sequence[tuple[str, str]] = ()) -> str:
+    """The results as text; ``extra_rows`` (key, what) are appended (the agents layer's PPO rows)."""
     rows = [
         ("mujoco_step_us", "bare mj_step over the scenario's states (the floor)"),
         ("mujoco_step_us_min", "  cheapest state (object held, no contact)"),
@@ -264,10 +221,7 @@ def format_table(results: dict[str, Any]) -> str:
         ("loop_over_mujoco", "closed_loop_step_us / mujoco_step_us"),
         ("env_steps_per_s", f"{ENV_ID} residual, random actions, single env"),
         ("vec_env_steps_per_s", f"fastest vectorized: {results.get('vec_env_setup', '-')}"),
-        ("ppo_steps_per_s", f"SB3 PPO learn, {results.get('ppo_config', '-')}"),
-        ("ppo_collect_steps_per_s", "  of which: rollout collection rate"),
-        ("ppo_rollout_fraction", "  share of PPO wall time collecting rollouts (env + policy forward)"),
-        ("ppo_env_fraction", "  share of PPO wall time inside env.step (ppo / env steps per s)"),
+        *extra_rows,
         ("compile_s_cold", "Numba compile, cold cache (s)"),
         ("compile_s_cached", "Numba load from cache (s)"),
     ]
@@ -276,19 +230,19 @@ def format_table(results: dict[str, Any]) -> str:
         if key in results:
             value = results[key]
             lines.append(f"{key:<27} {value:>10.3g}  {TARGETS.get(key, ''):>8}  {text}")
-    if "ppo_skipped" in results:
-        lines.append(f"ppo_steps_per_s: skipped: {results['ppo_skipped']}")
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> dict[str, Any]:
+def build_parser(skippable: Sequence[str] = SKIPPABLE) -> argparse.ArgumentParser:
     parser = ArgumentParser(prog="python -m odquad_gym.bench", description=__doc__.splitlines()[0])
     parser.add_argument("--json", type=output_file, help="also write the results to this JSON file")
     parser.add_argument("--quick", action="store_true", help="fewer repeats and steps (a smoke run)")
-    parser.add_argument("--ppo-config", type=input_file, default=DEFAULT_PPO_CONFIG)
-    parser.add_argument("--skip", nargs="*", default=[], choices=["compile", "vec", "ppo"],
-                        help="leave out the slow parts")
-    args = parser.parse_args(argv)
+    parser.add_argument("--skip", nargs="*", default=[], choices=list(skippable), help="leave out the slow parts")
+    return parser
+
+
+def measure(args: argparse.Namespace) -> dict[str, Any]:
+    """Every simulator-side row, as ``build_parser`` parsed them."""
     repeats = 3 if args.quick else 7
     results: dict[str, Any] = {"machine": f"{os.cpu_count()} CPUs, {sys.platform}", "quick": args.quick}
     if "compile" not in args.skip:
@@ -304,17 +258,24 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     results["env_steps_per_s"] = env_steps_per_s(repeats, 200 if args.quick else 1000)
     if "vec" not in args.skip:
         results.update(vec_env_steps_per_s(100 if args.quick else 500))
-    if "ppo" not in args.skip:
-        results.update(ppo_steps_per_s(args.ppo_config, 1 if args.quick else 3))
-        if "ppo_steps_per_s" in results:
-            # time inside env.step per PPO step is 1 / env_steps_per_s: its share of the PPO wall time
-            results["ppo_env_fraction"] = results["ppo_steps_per_s"] / results["env_steps_per_s"]
-    print(format_table(results))
-    if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        temporary = args.json.with_suffix(args.json.suffix + ".tmp")
+    return results
+
+
+def report(results: dict[str, Any], json_path: Path | None, extra_rows: Sequence[tuple[str, str]] = ()) -> None:
+    """Print the table; write the JSON (atomically) if asked."""
+    print(format_table(results, extra_rows))
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        temporary = json_path.with_suffix(json_path.suffix + ".tmp")
         temporary.write_text(json.dumps(results, indent=2))
-        temporary.replace(args.json)
+        temporary.replace(json_path)
+        print(f"wrote {json_path.resolve()}")
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    args = build_parser().parse_args(argv)
+    results = measure(args)
+    report(results, args.json)
     return results
 
 

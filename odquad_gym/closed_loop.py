@@ -16,17 +16,9 @@ import numpy as np
 
 from odquad_gym.control import MomentumObserver, TwoLoopController
 from odquad_gym.control.filters import FirstOrderLag
-from odquad_gym.plant import ODQuadPlant
+from odquad_gym.plant import GraspRule, ODQuadPlant
 from odquad_gym.sensors import Measurement, SensorModel, SensorNoise
 from odquad_gym.trajectories import Reference, evaluate
-
-
-@dataclass(frozen=True)
-class GraspRule:
-    """Weld the object once the gripper is within ``tolerance`` (m) of it, after ``earliest`` (s)."""
-
-    earliest: float
-    tolerance: float = 0.03
 
 
 @dataclass
@@ -81,8 +73,7 @@ class ClosedLoop:
         self.model = controller.model
         params = plant.params
         self.control_period = plant.timestep * physics_substeps
-        self._lower = np.concatenate([np.zeros(4), np.full(2, -params.max_joint_torque)])
-        self._upper = np.concatenate([np.full(4, params.max_thrust), np.full(2, params.max_joint_torque)])
+        self._lower, self._upper = params.actuator_lower, params.actuator_upper
         self._rotor_estimate = rotor_lag_estimate(plant, self.control_period)
         self.time = 0.0
         self.measurement: Measurement | None = None
@@ -160,8 +151,7 @@ class ClosedLoop:
         if (
             self.grasp_rule is not None
             and self.grasp_time is None
-            and self.time >= self.grasp_rule.earliest
-            and self.plant.gripper_to_object_distance() <= self.grasp_rule.tolerance
+            and self.grasp_rule.allows(self.time, self.plant.gripper_to_object_distance())
         ):
             self.plant.grasp()
             self.grasp_time = self.time

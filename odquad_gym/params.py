@@ -119,6 +119,21 @@ class ODQuadParams:
         return self.total_mass * self.gravity / 4.0
 
     @property
+    def actuator_lower(self) -> np.ndarray:
+        """Lower bounds of the actuator command [sigma_1..4 (N), tau_alpha, tau_beta (N m)]: rotors only push."""
+        return _read_only(np.concatenate([np.zeros(4), np.full(2, -self.max_joint_torque)]))
+
+    @property
+    def actuator_upper(self) -> np.ndarray:
+        """Upper bounds of the actuator command, same order as :attr:`actuator_lower`."""
+        return _read_only(np.concatenate([np.full(4, self.max_thrust), np.full(2, self.max_joint_torque)]))
+
+    @property
+    def hover_command(self) -> np.ndarray:
+        """The actuator command that holds the vehicle still with level joints: hover thrust x 4, no servo torque."""
+        return _read_only(np.concatenate([np.full(4, self.hover_thrust), np.zeros(2)]))
+
+    @property
     def allocation_matrix(self) -> np.ndarray:
         """N of SPEC §4: [f_z; mu2] = N sigma."""
         return _allocation(self.arm_length, self.drag_ratio)
@@ -158,6 +173,11 @@ class ODQuadParams:
             raise ValueError(f"unknown vehicle parameter {unknown[0]!r}; allowed: {sorted(values)}")
         values.update(changes)
         return ODQuadParams(**values)
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
 
 
 def _allocation(arm: float, drag: float) -> np.ndarray:

@@ -104,3 +104,9 @@ def rpy_to_quat(rpy: np.ndarray) -> np.ndarray:
 
 def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
     return matrix_to_rpy(quat_to_matrix(quat))
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Wrap to [-pi, pi): yaw errors across the +-pi seam stay small. The one definition (the compiled loop has a
+    Numba twin, :func:`odquad_gym.fast.loop_kernels._wrap`, tested equal)."""
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi

@@ -9,9 +9,10 @@ import yaml
 from odquad_gym.control import ControllerConfig, TwoLoopController
 from odquad_gym.control.config import DEFAULT_CONTROLLER_FILE
 from odquad_gym.control.filters import StateVariableDifferentiator
+from odquad_gym.fast.closed_loop import build_loop
 from odquad_gym.plant import SceneGeometry
 from odquad_gym.scenarios import free_motion, grasp_transport
-from odquad_gym.scenarios.common import build_loop, run, tracking_metrics
+from odquad_gym.scenarios.common import run, tracking_metrics
 from odquad_gym.trajectories import Hover
 from tests.conftest import random_state
 

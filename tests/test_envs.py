@@ -16,11 +16,10 @@ import numpy as np
 import pytest
 
 import odquad_gym
-from odquad_gym.envs.builder import make_model
 from odquad_gym.envs.odquad_env import ODQuadEnv
 from odquad_gym.envs.reward import REWARD_TERMS
+from odquad_gym.fast.closed_loop import build_loop
 from odquad_gym.rotations import rpy_to_matrix
-from odquad_gym.scenarios.common import build_loop
 from odquad_gym.trajectories import Hover
 
 IDS = list(odquad_gym.ENVIRONMENTS)
@@ -218,7 +217,7 @@ def test_zero_residual_is_the_closed_loop_bit_for_bit(env_id):
     # the same episode, run by a loop built without the env (scenario builder)
     loop = build_loop(
         setup.trajectory, setup.sensor_seed, scene=unwrapped.scene, grasp_rule=setup.grasp_rule,
-        noise=unwrapped.config["sensor_noise"], model=make_model(unwrapped.params), fast=True,
+        noise=unwrapped.config["sensor_noise"], fast=True,
     )  # the env's loop; tests/test_fast_loop.py holds it equal to the Python ClosedLoop
     setup.configure_model(loop.plant)
     loop.reset(setup.initial_q, setup.initial_qd)

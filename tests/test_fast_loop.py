@@ -6,13 +6,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from odquad_gym.closed_loop import GraspRule
 from odquad_gym.control import ControllerConfig
-from odquad_gym.fast.closed_loop import FastClosedLoop
+from odquad_gym.fast.closed_loop import FastClosedLoop, build_loop
 from odquad_gym.params import ODQuadParams
-from odquad_gym.plant import PlantInstabilityError, SceneGeometry
-from odquad_gym.scenarios.common import build_loop
-from odquad_gym.scenarios.grasp_transport import grasp_position
+from odquad_gym.plant import GraspRule, PlantInstabilityError, SceneGeometry, grasp_position
 from odquad_gym.sensors import SensorNoise
 from odquad_gym.trajectories import Hover, SumOfSines, grasp_transport_trajectory
 
@@ -169,3 +166,13 @@ def test_the_kernel_allocates_in_the_controller_s_priority_order():
     assert [tuple(range(first, last + 1)) for first, last in loop_kernels.ALLOCATION_PRIORITY_RANGES] == list(
         ALLOCATION_PRIORITY
     )
+
+
+def test_compiled_wrap_is_the_one_wrap_angle():
+    """loop_kernels._wrap is the Numba twin of odquad_gym.rotations.wrap_angle: the same value, bit for bit."""
+    from odquad_gym.fast.loop_kernels import _wrap
+    from odquad_gym.rotations import wrap_angle
+
+    angles = np.concatenate([np.linspace(-20.0, 20.0, 4001), [-np.pi, np.pi, 3 * np.pi, -3 * np.pi, 0.0, 1e-17]])
+    assert np.array_equal(np.array([_wrap(a) for a in angles]), wrap_angle(angles))
+    assert np.all((wrap_angle(angles) >= -np.pi) & (wrap_angle(angles) < np.pi))

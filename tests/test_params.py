@@ -62,3 +62,15 @@ def test_bad_vehicle_file_names_the_key(tmp_path, changes, drop, fragment):
 def test_missing_file_is_a_value_error(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         ODQuadParams.from_yaml(tmp_path / "nope.yaml")
+
+
+def test_actuator_bounds_and_hover_command_are_derived_once(params):
+    lower, upper, hover = params.actuator_lower, params.actuator_upper, params.hover_command
+    assert lower.tolist() == [0.0] * 4 + [-params.max_joint_torque] * 2
+    assert upper.tolist() == [params.max_thrust] * 4 + [params.max_joint_torque] * 2
+    assert hover[:4].sum() == pytest.approx(params.total_mass * params.gravity) and not hover[4:].any()
+    assert np.all((lower <= hover) & (hover <= upper))
+    for array in (lower, upper, hover):
+        assert not array.flags.writeable  # shared by the loop, the reward and the action modes
+    changed = params.replace(max_thrust=2 * params.max_thrust)
+    assert changed.actuator_upper[0] == 2 * params.max_thrust  # follows the parameters, no stale copy

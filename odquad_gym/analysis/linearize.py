@@ -29,8 +29,8 @@ import mujoco
 import numpy as np
 
 from odquad_gym import cli
-from odquad_gym.envs.builder import build_closed_loop
 from odquad_gym.fast import loop_kernels as kernels
+from odquad_gym.fast.closed_loop import build_loop
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import SceneGeometry
 from odquad_gym.sensors import SensorNoise
@@ -91,15 +91,17 @@ class LinearizedLoop:
 
     def __init__(self, trim: TrimPoint, params: ODQuadParams | None = None) -> None:
         params = params if params is not None else ODQuadParams.default()
-        config = {
-            "motor_lag": trim.motor_lag,
-            "wrench_compensation": trim.compensation,
-            "sensor_noise": SensorNoise().scaled(0.0),  # no noise, the default encoder filter
-            "controller": _controller(trim),
-        }
-        self.loop = build_closed_loop(params, SceneGeometry(with_object=False), config)
         attitude = np.radians([trim.roll_deg, trim.pitch_deg, trim.yaw_deg])
-        self.loop.trajectory = Hover(HOVER_POSITION, attitude)
+        self.loop = build_loop(
+            Hover(HOVER_POSITION, attitude),
+            compensation=trim.compensation,
+            scene=SceneGeometry(with_object=False),
+            noise=SensorNoise().scaled(0.0),  # no noise, the default encoder filter
+            controller_config=_controller(trim),
+            fast=True,
+            params=params,
+            motor_lag=trim.motor_lag,
+        )
         q0 = np.concatenate([HOVER_POSITION, attitude, equilibrium_joints(attitude, params.joint_limit)])
         self.loop.reset(q0)
         model = self.loop.plant.model

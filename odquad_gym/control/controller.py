@@ -16,18 +16,13 @@ import numpy as np
 
 from odquad_gym.control.config import ControllerConfig
 from odquad_gym.control.filters import StateVariableDifferentiator
-from odquad_gym.rotations import euler_rate_matrix
+from odquad_gym.rotations import euler_rate_matrix, wrap_angle
 from odquad_gym.sensors import Measurement
 from odquad_gym.trajectories import Reference
 
 # rows of the rotor-frame wrench [f_z, m_x, m_y, m_z], highest priority first:
 # total thrust; roll and pitch moments; the drag (yaw) moment
 ALLOCATION_PRIORITY = ((0,), (1, 2), (3,))
-
-
-def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """Wrap to [-pi, pi): yaw errors across the +-pi seam stay small."""
-    return (angle + np.pi) % (2.0 * np.pi) - np.pi
 
 
 @dataclass

@@ -20,9 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from odquad_gym.control.controller import wrap_angle
 from odquad_gym.params import ODQuadParams
-from odquad_gym.rotations import rpy_to_matrix
+from odquad_gym.rotations import rpy_to_matrix, wrap_angle
 from odquad_gym.trajectories import Reference
 
 

@@ -11,18 +11,18 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from odquad_gym.control.controller import wrap_angle
 from odquad_gym.envs.action_modes import action_space, make_action_mode, validate_action
-from odquad_gym.envs.builder import build_closed_loop, model_backend
 from odquad_gym.envs.env_config import CONTROL_RATE_HZ, load_env_config
 from odquad_gym.envs.observation import default_layout, observation_values
 from odquad_gym.envs.rendering import RENDERERS
 from odquad_gym.envs.reward import REWARD_TERMS, RewardFunction, TrueErrors, termination_reason
+from odquad_gym.fast.closed_loop import build_loop
 from odquad_gym.faults import FaultInjector
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import PlantInstabilityError
+from odquad_gym.rotations import wrap_angle
 from odquad_gym.tasks import TASKS
-from odquad_gym.trajectories import evaluate
+from odquad_gym.trajectories import Hover, evaluate
 
 VEHICLE_BODIES = ("platform", "mobile_frame", "rotor_frame")
 
@@ -209,9 +209,16 @@ class ODQuadEnv(gym.Env):
         self.render_mode = render_mode
         self.params = ODQuadParams.default()
         self.scene = self.task.scene(self.config)
-        self.loop = build_closed_loop(self.params, self.scene, self.config)
+        # the compiled loop, with a placeholder trajectory; reset() sets the episode's trajectory and sensor seed
+        self.loop = build_loop(
+            Hover(self.scene.vehicle_start), compensation=self.config["wrench_compensation"], scene=self.scene,
+            noise=self.config["sensor_noise"], controller_config=self.config["controller"], fast=True,
+            params=self.params, motor_lag=self.config["motor_lag"],
+        )
         self.plant = self.loop.plant
-        self.model_backend = model_backend(self.loop.model)
+        if not np.isclose(self.plant.timestep, 1.0 / CONTROL_RATE_HZ):
+            raise ValueError(f"plant timestep: the envs run physics and control at {CONTROL_RATE_HZ} Hz, "
+                             f"got {self.plant.timestep} s")
         lower, upper = self.loop.actuator_lower, self.loop.actuator_upper
         self.action_mode = make_action_mode(action_mode, self.config, lower, upper)
         self.layout = default_layout(self.params, self.config["observation_clip"])
@@ -224,7 +231,7 @@ class ODQuadEnv(gym.Env):
         self.episode_duration = self.task.duration(self.config)
         self.max_episode_steps = max(1, round(self.episode_duration * self.policy_rate_hz))
         self.metadata = {**type(self).metadata, "render_fps": self.policy_rate_hz}
-        self._hover_command = np.concatenate([np.full(4, self.params.hover_thrust), np.zeros(2)])
+        self._hover_command = self.params.hover_command
         self._command_low, self._command_width = lower, upper - lower
         self._vehicle_geoms = vehicle_collision_geoms(self.plant)
         self._renderer = None

@@ -53,8 +53,8 @@ class RewardFunction:
         self.w_rate = config["reward_action_rate_weight"]
         self.alive = config["reward_alive_bonus"]
         self.termination_penalty = config["reward_termination_penalty"]
-        self.hover = np.concatenate([np.full(4, params.hover_thrust), np.zeros(2)])
-        self.span = np.concatenate([np.full(4, params.max_thrust), np.full(2, params.max_joint_torque)])
+        self.hover = params.hover_command
+        self.span = params.actuator_upper  # the largest magnitude of each actuator: max thrust, max servo torque
 
     def terms(
         self,

@@ -19,14 +19,15 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from odquad_gym.closed_loop import GraspRule, PeriodSummary, StepRecord, rotor_lag_estimate
-from odquad_gym.control import MomentumObserver, TwoLoopController
+from odquad_gym.closed_loop import ClosedLoop, PeriodSummary, StepRecord, rotor_lag_estimate
+from odquad_gym.control import ControllerConfig, MomentumObserver, TwoLoopController
 from odquad_gym.fast import loop_kernels as kernels
-from odquad_gym.fast.model_kernels import make_work, pack_params
+from odquad_gym.fast.model_kernels import FastODQuadModel, make_work, pack_params
 from odquad_gym.fast.mujoco_c import addresses, c_mj_step
-from odquad_gym.plant import ODQuadPlant, PlantInstabilityError
-from odquad_gym.sensors import FAULT_DRAWS, Measurement, SensorModel, SensorNoise
-from odquad_gym.trajectories import Reference, evaluate, sample
+from odquad_gym.params import ODQuadParams
+from odquad_gym.plant import GraspRule, ODQuadPlant, PlantInstabilityError, SceneGeometry
+from odquad_gym.sensors import FAULT_DRAWS, Measurement, SensorModel, SensorNoise, fault_generator
+from odquad_gym.trajectories import Hover, Reference, evaluate, sample
 
 REFERENCE_CHUNK = 1000  # control steps of reference sampled at once (1 s)
 
@@ -57,8 +58,8 @@ def loop_constants(plant: ODQuadPlant, controller: TwoLoopController, observer: 
     k[kernels.K_OBSERVER_BLEND : kernels.K_OBSERVER_BLEND + 8] = observer.blend
     k[kernels.K_ROTOR_BLEND] = rotor_lag_estimate(plant, controller.dt).blend
     _sensor_constants(k, sensor)
-    k[kernels.K_LOWER : kernels.K_LOWER + 6] = np.concatenate([np.zeros(4), np.full(2, -params.max_joint_torque)])
-    k[kernels.K_UPPER : kernels.K_UPPER + 6] = np.concatenate([np.full(4, params.max_thrust), np.full(2, params.max_joint_torque)])
+    k[kernels.K_LOWER : kernels.K_LOWER + 6] = params.actuator_lower
+    k[kernels.K_UPPER : kernels.K_UPPER + 6] = params.actuator_upper
     return k
 
 
@@ -343,24 +344,55 @@ class FastClosedLoop:
         return StepRecord(time, reference, measurement, period.baseline, period.applied)
 
 
+def build_loop(
+    trajectory,
+    seed: int = 0,
+    compensation: bool = True,
+    scene: SceneGeometry | None = None,
+    grasp_rule: GraspRule | None = None,
+    noise: SensorNoise | None = None,
+    controller_config: ControllerConfig | None = None,
+    model=None,
+    fast: bool = False,
+    c_stepping: bool = True,
+    *,
+    params: ODQuadParams | None = None,
+    motor_lag: bool = True,
+) -> ClosedLoop | FastClosedLoop:
+    """The one builder of the closed loop, for the envs, the case studies, the benchmark and the tests.
+
+    Default parameters, scene, sensor noise and controller configuration unless given;
+    the sensor's noise and fault streams from ``seed`` (an env reseeds them per episode);
+    the controller-side model is the compiled :class:`~odquad_gym.fast.FastODQuadModel`
+    (tested equal to :class:`odquad_gym.model.ODQuadModel` to 1e-12) unless ``model`` is
+    given. ``fast`` gives the compiled :class:`FastClosedLoop`, else the readable
+    :class:`~odquad_gym.closed_loop.ClosedLoop` it is tested equal to.
+    """
+    params = params if params is not None else ODQuadParams.default()
+    plant = ODQuadPlant(params, scene if scene is not None else SceneGeometry(), motor_lag=motor_lag)
+    model = model if model is not None else FastODQuadModel(params)
+    config = controller_config if controller_config is not None else ControllerConfig.default()
+    config = config.replace(wrench_compensation=compensation)
+    dt = plant.timestep
+    controller = TwoLoopController(model, config, dt)
+    observer = MomentumObserver(model, config.observer, dt)
+    sensor = SensorModel(
+        noise if noise is not None else SensorNoise(), dt, np.random.default_rng(seed), fault_generator(seed)
+    )
+    if fast:
+        return FastClosedLoop(plant, controller, observer, sensor, trajectory, grasp_rule, c_stepping=c_stepping)
+    return ClosedLoop(plant, controller, observer, sensor, trajectory, grasp_rule=grasp_rule)
+
+
 def warm_up() -> float:
     """Compile (or load from Numba's cache) every kernel of the loop; returns the seconds taken."""
     import time
 
-    from odquad_gym.control import ControllerConfig
-    from odquad_gym.fast.model_kernels import FastODQuadModel
     from odquad_gym.fast.model_kernels import warm_up as warm_up_model
-    from odquad_gym.trajectories import Hover
 
     start = time.perf_counter()
     warm_up_model()
-    plant = ODQuadPlant()
-    model = FastODQuadModel(plant.params)
-    config = ControllerConfig.default()
-    controller = TwoLoopController(model, config, plant.timestep)
-    observer = MomentumObserver(model, config.observer, plant.timestep)
-    sensor = SensorModel(SensorNoise(), plant.timestep, np.random.default_rng(0))
-    loop = FastClosedLoop(plant, controller, observer, sensor, Hover(plant.scene.vehicle_start), GraspRule(0.0))
+    loop = build_loop(Hover(SceneGeometry().vehicle_start), grasp_rule=GraspRule(0.0), fast=True)
     loop.reset()
     for mode_input in ({}, {"correction": np.zeros(6)}, {"command": np.zeros(6)}):
         loop.run(2, **mode_input)

@@ -134,6 +134,8 @@ STATUS_WARNING = 1
 STATUS_GRASP = 2
 
 
+# the compiled twin of odquad_gym.rotations.wrap_angle, which njit code cannot call; tests/test_fast_loop.py
+# holds the two equal
 @njit(cache=True, fastmath=False)
 def _wrap(angle):
     return (angle + pi) % (2.0 * pi) - pi

@@ -11,14 +11,10 @@ from pathlib import Path
 import numpy as np
 
 from odquad_gym import cli
-from odquad_gym.closed_loop import ClosedLoop, GraspRule
-from odquad_gym.control import ControllerConfig, MomentumObserver, TwoLoopController
+from odquad_gym.closed_loop import ClosedLoop
+from odquad_gym.control import ControllerConfig
 from odquad_gym.control.config import merge_settings
-from odquad_gym.fast import FastODQuadModel
-from odquad_gym.fast.closed_loop import FastClosedLoop
-from odquad_gym.params import ODQuadParams
-from odquad_gym.plant import ODQuadPlant, SceneGeometry
-from odquad_gym.sensors import SensorModel, SensorNoise, fault_generator
+from odquad_gym.rotations import wrap_angle
 
 SETTLE_TIME = 3.0  # s: metrics ignore the first seconds, the initial transient
 MAX_OVERRIDE_LENGTH = 200  # characters of one --controller KEY=VALUE
@@ -39,36 +35,6 @@ class RunLog:
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {name: np.asarray(value) for name, value in self.__dict__.items()}
-
-
-def build_loop(
-    trajectory,
-    seed: int,
-    compensation: bool = True,
-    scene: SceneGeometry | None = None,
-    grasp_rule: GraspRule | None = None,
-    noise: SensorNoise | None = None,
-    controller_config: ControllerConfig | None = None,
-    model=None,
-    fast: bool = False,
-    c_stepping: bool = True,
-) -> ClosedLoop:
-    """The case-study loop; ``fast`` gives the compiled :class:`FastClosedLoop` (same results)."""
-    params = ODQuadParams.default()
-    plant = ODQuadPlant(params, scene if scene is not None else SceneGeometry())
-    # the compiled model is tested equal to odquad_gym.model.ODQuadModel to 1e-12
-    model = model if model is not None else FastODQuadModel(params)
-    config = controller_config if controller_config is not None else ControllerConfig.default()
-    config = config.replace(wrench_compensation=compensation)
-    dt = plant.timestep
-    controller = TwoLoopController(model, config, dt)
-    observer = MomentumObserver(model, config.observer, dt)
-    sensor = SensorModel(
-        noise if noise is not None else SensorNoise(), dt, np.random.default_rng(seed), fault_generator(seed)
-    )
-    if fast:
-        return FastClosedLoop(plant, controller, observer, sensor, trajectory, grasp_rule, c_stepping=c_stepping)
-    return ClosedLoop(plant, controller, observer, sensor, trajectory, grasp_rule=grasp_rule)
 
 
 def run(loop: ClosedLoop, duration: float) -> tuple[RunLog, float]:
@@ -96,7 +62,7 @@ def tracking_metrics(log: RunLog, settle: float = SETTLE_TIME) -> dict[str, list
     data = log.arrays()
     keep = data["time"] >= settle
     error = data["q_ref"][keep] - data["q"][keep]
-    error[:, 3:6] = (error[:, 3:6] + np.pi) % (2 * np.pi) - np.pi
+    error[:, 3:6] = wrap_angle(error[:, 3:6])
     return {
         "max_pos_err_mm": (1e3 * np.abs(error[:, 0:3]).max(axis=0)).tolist(),
         "rms_pos_err_mm": (1e3 * np.sqrt((error[:, 0:3] ** 2).mean(axis=0))).tolist(),

@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import sys
 
+from odquad_gym.fast.closed_loop import build_loop
 from odquad_gym.plant import SceneGeometry
 from odquad_gym.scenarios.common import (
     aggregate,
     base_parser,
-    build_loop,
     controller_config,
     plot_joints,
     plot_reference,

@@ -21,15 +21,14 @@ import sys
 
 import numpy as np
 
-from odquad_gym.closed_loop import GraspRule
 from odquad_gym.control import ControllerConfig
+from odquad_gym.fast.closed_loop import build_loop
 from odquad_gym.params import ODQuadParams
-from odquad_gym.plant import SceneGeometry
+from odquad_gym.plant import GraspRule, SceneGeometry, grasp_position
 from odquad_gym.scenarios.common import (
     SETTLE_TIME,
     aggregate,
     base_parser,
-    build_loop,
     controller_config,
     plot_joints,
     plot_reference,
@@ -54,12 +53,6 @@ ESTIMATE_WINDOW = 2.0  # s
 NOISE_WINDOW = (1.0, 3.0)  # s: the free, level hover before the descent sets the noise level
 Z_RECOVERY_SIGMAS = 3.0  # band of the z recovery, in RMS z errors of that hover
 Z_RECOVERY_WINDOW = 8.0  # s after the lift in which the z error must come back
-
-
-def grasp_position(scene: SceneGeometry, params: ODQuadParams) -> np.ndarray:
-    """Platform origin O when the gripper touches the top of the object (level platform)."""
-    top = np.array([scene.object_xy[0], scene.object_xy[1], scene.table_position[2] + 2 * scene.object_half_size[2]])
-    return top - params.contact_offset
 
 
 def build_case_study_loop(seed: int, compensation: bool = True, fast: bool = True, scene: SceneGeometry | None = None,

@@ -24,10 +24,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from odquad_gym.closed_loop import GraspRule
 from odquad_gym.faults import FaultPlan, sample_faults
 from odquad_gym.params import ODQuadParams
-from odquad_gym.plant import ODQuadPlant, SceneGeometry
+from odquad_gym.plant import GraspRule, ODQuadPlant, SceneGeometry
 from odquad_gym.rotations import rpy_to_matrix
 from odquad_gym.trajectories import evaluate, validate_trajectory
 

@@ -8,7 +8,7 @@ object frame); with ``fault_object_probability`` the mass is drawn from
 :mod:`odquad_gym.faults`; both ranges end at the thrust limit, 2.69 kg). The reference is
 :func:`~odquad_gym.trajectories.grasp_transport_trajectory` to that object's grasp
 position (hover, descend, grasp, lift, loaded hover, transport with attitude changes,
-return: 43 s); the object is welded by :class:`~odquad_gym.closed_loop.GraspRule` once
+return: 43 s); the object is welded by :class:`~odquad_gym.plant.GraspRule` once
 the gripper is within ``grasp_tolerance`` of it, from ``grasp_time -
 grasp_earliest_before`` on, as in ``odquad_gym.scenarios.grasp_transport``. Default
 episode: the trajectory's duration (``episode_duration: null``); a shorter one may be set.
@@ -26,12 +26,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from odquad_gym.closed_loop import GraspRule
 from odquad_gym.config import interval, number, vector
 from odquad_gym.faults import payload_limit
 from odquad_gym.params import ODQuadParams
-from odquad_gym.plant import SceneGeometry
-from odquad_gym.scenarios.grasp_transport import grasp_position
+from odquad_gym.plant import GraspRule, SceneGeometry, grasp_position
 from odquad_gym.tasks.base import Task, TaskSample
 from odquad_gym.trajectories import grasp_transport_trajectory
 

@@ -1,0 +1,84 @@
+"""The speed benchmark with the agents layer's row: ``python -m agents.bench [--json FILE] [--quick] [--skip ...]``.
+
+Runs every row of :mod:`odquad_gym.bench` (the simulator stack) and adds
+``ppo_steps_per_s``: SB3 PPO training on the default config
+(``configs/ppo_residual_grasp.yaml``), with the split between collecting rollouts and the
+gradient updates, and the share of its wall time spent inside ``env.step``. Nothing here
+is a test: the machines are shared, so read the medians and the ratios.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from agents.config import DEFAULT_CONFIG
+from odquad_gym import bench
+from odquad_gym.cli import input_file
+
+PPO_ROWS = (
+    ("ppo_steps_per_s", "SB3 PPO learn, default config"),
+    ("ppo_collect_steps_per_s", "  of which: rollout collection rate"),
+    ("ppo_rollout_fraction", "  share of PPO wall time collecting rollouts (env + policy forward)"),
+    ("ppo_env_fraction", "  share of PPO wall time inside env.step (ppo / env steps per s)"),
+)
+
+
+def ppo_steps_per_s(config_path: Path, rollouts: int) -> dict[str, Any]:
+    """PPO.learn for ``rollouts`` rollouts of the default config; time split by a callback."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class RolloutTimer(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.rollout_s = 0.0
+            self._start = 0.0
+
+        def _on_rollout_start(self) -> None:
+            self._start = time.perf_counter()
+
+        def _on_rollout_end(self) -> None:
+            self.rollout_s += time.perf_counter() - self._start
+
+        def _on_step(self) -> bool:
+            return True
+
+    from agents.config import load_config
+    from agents.ppo import build_ppo, make_training_env
+
+    config = load_config(config_path)
+    venv = make_training_env(config, seed=0)
+    model = build_ppo(config, venv, seed=0)
+    timer = RolloutTimer()
+    steps = rollouts * config["n_steps"] * config["n_envs"]
+    start = time.perf_counter()
+    model.learn(total_timesteps=steps, callback=timer, progress_bar=False)
+    wall = time.perf_counter() - start
+    venv.close()
+    return {
+        "ppo_steps_per_s": steps / wall,
+        "ppo_config": str(config_path.name),
+        "ppo_rollout_fraction": timer.rollout_s / wall,
+        "ppo_collect_steps_per_s": steps / timer.rollout_s,
+        "ppo_update_s_per_rollout": (wall - timer.rollout_s) / rollouts,
+    }
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    parser = bench.build_parser((*bench.SKIPPABLE, "ppo"))
+    parser.prog = "python -m agents.bench"
+    parser.add_argument("--ppo-config", type=input_file, default=DEFAULT_CONFIG)
+    args = parser.parse_args(argv)
+    results = bench.measure(args)
+    if "ppo" not in args.skip:
+        results.update(ppo_steps_per_s(args.ppo_config, 1 if args.quick else 3))
+        # time inside env.step per PPO step is 1 / env_steps_per_s: its share of the PPO wall time
+        results["ppo_env_fraction"] = results["ppo_steps_per_s"] / results["env_steps_per_s"]
+    bench.report(results, args.json, PPO_ROWS)
+    return results
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
