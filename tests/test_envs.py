@@ -426,6 +426,28 @@ def test_record_script_writes_an_mp4_with_every_policy_step(tmp_path):
     assert decoded == frames == 11  # the reset frame and one per policy step (0.2 s at 50 Hz)
 
 
+def test_rendered_floor_has_no_shadow_speckles():
+    """The floor behind the vehicle is plain checker: no near-black texels of the floor shadowing itself.
+
+    With MuJoCo's default shadow box (shadowclip 1) this band has black speckles (7 such pixels on this
+    machine at reset, many more later in the episode, as the README's image had); plant/mjcf.py's SHADOW_CLIP
+    removes them."""
+    env = gym.make("ODQuad-GraspTransport-v0", action_mode="residual", render_mode="rgb_array",
+                   render_width=400, render_height=260)
+    env.reset(seed=0)
+    try:
+        image = env.render().astype(int)
+    except RuntimeError as error:
+        if "offscreen renderer" in str(error):
+            pytest.skip(f"no OpenGL backend for MuJoCo on this machine: {error}")
+        raise
+    finally:
+        env.close()
+    floor_band = image[40:100]  # rows below the horizon and above the vehicle, table and object: floor only
+    dark = floor_band.max(axis=2) < 60  # the checker squares are ~100-140 in every channel
+    assert floor_band.mean() > 100 and dark.sum() == 0
+
+
 def test_record_refuses_an_unknown_format_before_rendering(tmp_path):
     from odquad_gym.envs.record import record
 

@@ -2,6 +2,8 @@
 
     python -m odquad_gym.envs.record --env ODQuad-GraspTransport-v0 --seconds 20            # runs/episode-<time>.mp4
     python -m odquad_gym.envs.record --env ODQuad-Hover-v0 --out runs/hover.gif --seconds 5
+    python -m odquad_gym.envs.record --at 8 14 26 --labels approach lift transport \
+        --out docs/odquad_grasp_transport.png --width 400 --height 260      # the README's still images
 
 Renders one frame per policy step (``render_mode="rgb_array"``, camera ``tracking``)
 with an all-zero residual action, i.e. the paper's baseline controller alone, with a
@@ -12,6 +14,9 @@ progress bar over the simulated time. The format follows the file's suffix:
 * ``.gif``: Pillow. GIF frame delays are multiples of 10 ms, so ``--every`` keeps one
   frame in N (the GIF default 2 gives 25 fps at the 50 Hz policy rate); GIFs are
   several times larger than the MP4 of the same episode.
+
+* ``.png`` with ``--at T1 T2 ...``: one still per time (s), side by side, each titled
+  with its ``--labels`` entry and time.
 
 The episode stops early if it terminates. Headless Linux needs ``MUJOCO_GL=egl`` (set by
 default when no display is present). The default output goes under the output root
@@ -122,6 +127,45 @@ def record(env_id: str, out: Path, seconds: float, seed: int = 0, every: int | N
     return count
 
 
+def snapshot(env_id: str, out: Path, times: list[float], labels: list[str] | None = None, seed: int = 0,
+             width: int = 400, height: int = 260) -> None:
+    """Write one PNG of stills of the zero-residual episode at ``times`` (s), side by side."""
+    import gymnasium as gym
+    import matplotlib
+    import numpy as np
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    times = sorted(float(t) for t in times)
+    labels = labels or [""] * len(times)
+    if len(labels) != len(times) or not times or times[0] < 0:
+        raise ValueError(f"--at/--labels: expected as many labels as times >= 0, got {times} and {labels}")
+    env = gym.make(env_id, action_mode="residual", render_mode="rgb_array", render_width=width, render_height=height)
+    stills = []
+    try:
+        env.reset(seed=seed)
+        zero = np.zeros(env.action_space.shape, dtype=np.float32)
+        base = env.unwrapped
+        for t in times:
+            while base.loop.time < t - 0.5 * base.dt:
+                _, _, terminated, truncated, _ = env.step(zero)
+                if terminated or truncated:
+                    raise ValueError(f"--at: the episode ended at t={base.loop.time:.2f} s, before {t} s")
+            stills.append(env.render())
+    finally:
+        env.close()
+    figure, axes = plt.subplots(1, len(stills), figsize=(len(stills) * width / 100, (height + 20) / 100), dpi=100)
+    for axis, image, label, t in zip(np.atleast_1d(axes), stills, labels, times):
+        axis.imshow(image)
+        axis.set_title(f"{label} ({t:g} s)" if label else f"{t:g} s", fontsize=9, pad=2)
+        axis.axis("off")
+    figure.subplots_adjust(left=0.005, right=0.995, bottom=0.0, top=0.92, wspace=0.02)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(out)
+    plt.close(figure)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="ODQuad-GraspTransport-v0", help="registered env id")
@@ -134,7 +178,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--width", type=int, default=480, help="image width, px")
     parser.add_argument("--height", type=int, default=360, help="image height, px")
     parser.add_argument("--no-progress-bar", action="store_true")
+    parser.add_argument("--at", type=float, nargs="+", default=None, metavar="T",
+                        help="write stills at these times (s) to a PNG instead of a video")
+    parser.add_argument("--labels", nargs="+", default=None, help="titles of the --at stills")
     args = parser.parse_args(argv)
+    if args.at is not None:
+        out = (args.out or timestamped("stills", ".png")).resolve()
+        snapshot(args.env, out, args.at, args.labels, args.seed, args.width, args.height)
+        print(f"wrote {out}")
+        return
     out = (args.out or timestamped("episode", ".mp4")).resolve()
     count = record(args.env, out, args.seconds, args.seed, args.every, args.width, args.height,
                    progress_bar=not args.no_progress_bar)

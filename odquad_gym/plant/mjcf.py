@@ -45,6 +45,11 @@ _RING_RADIUS = 0.012
 _ARM_RADIUS = 0.012
 _ROTOR_DISC_RADIUS = 0.11
 _ROTOR_DISC_HALF_HEIGHT = 0.004
+# Half-size of the directional light's shadow box, in units of the model extent (MuJoCo's default 1 = +-4 m here).
+# With the default, the shadow map's depth and texel resolution are too coarse for the floor, which then shadows
+# itself in black speckles (shadow acne) all over the rendered images; +-2 m covers the vehicle's workspace and
+# renders the floor clean (a larger shadow map at the default box still speckles).
+SHADOW_CLIP = 0.5
 _ROTOR_HEIGHT = 0.04  # rotor plane above O2 along z2; does not enter the moments (SPEC §4)
 
 ROTOR_NAMES = ("rotor1", "rotor2", "rotor3", "rotor4")
@@ -187,6 +192,7 @@ def scene_mjcf(params: ODQuadParams, scene: SceneGeometry, motor_lag: bool = Tru
   <visual>
     <global offwidth="1280" offheight="960"/>
     <headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/>
+    <map shadowclip="{SHADOW_CLIP:g}"/>
   </visual>
   <asset>
     <texture name="grid" type="2d" builtin="checker" rgb1="0.25 0.3 0.35" rgb2="0.3 0.35 0.4" width="256" height="256"/>
