@@ -1,4 +1,4 @@
-"""Euler–Lagrange model of the ODQuad (SPEC §2–§4): the reference definition.
+"""Euler–Lagrange model of the ODQuad (paper eqs. 3–13, docs/model.md §2–§4): the reference definition.
 
 Pure NumPy, no simulator. Coordinates q = [p0 (3), phi0 = (phi, theta, psi) (3),
 delta = (alpha, beta) (2)]. This module is written for clarity and is the definition
@@ -34,7 +34,7 @@ def _upstream(k: int, j: int) -> bool:
 
 
 class ODQuadModel:
-    """M(q), C(q, qd), g(q), Jacobians and the actuator map of SPEC §2–§4."""
+    """M(q), C(q, qd), g(q), Jacobians and the actuator map (paper eqs. 3–13)."""
 
     def __init__(self, params: ODQuadParams | None = None) -> None:
         self.params = params if params is not None else ODQuadParams.default()
@@ -174,7 +174,7 @@ class ODQuadModel:
         return self.params.allocation_matrix
 
     def generalized_force(self, q: np.ndarray, thrusts: np.ndarray, joint_torques: np.ndarray) -> np.ndarray:
-        """eta of SPEC §4 for rotor thrusts sigma (4,) and servo torques tau_c (2,)."""
+        """eta (paper eqs. 9–13, docs/model.md §4) for rotor thrusts sigma (4,) and servo torques tau_c (2,)."""
         _, _, r2 = self.rotations(q)
         wrench_rotor = self.params.allocation_matrix @ thrusts  # [f_z, mu2]
         force = r2[:, 2] * wrench_rotor[0]

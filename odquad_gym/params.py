@@ -1,4 +1,4 @@
-"""Physical parameters of the ODQuad as data (SPEC §7, field names of SPEC §9).
+"""Physical parameters of the ODQuad as data (docs/model.md; the values in configs/vehicle/odquad.yaml).
 
 ``ODQuadParams.default()`` reads ``configs/vehicle/odquad.yaml``; ``from_yaml`` reads
 any file of the same schema. Derived quantities (allocation matrix, its inverse, total
@@ -18,7 +18,7 @@ from odquad_gym.config import CONFIG_DIR, as_array, as_float, check_keys, load_y
 DEFAULT_VEHICLE_FILE = CONFIG_DIR / "vehicle" / "odquad.yaml"
 
 # YAML key -> dataclass field. Joint limit is written in degrees in the file for
-# readability and kept in radians in the dataclass, as SPEC §9 asks.
+# readability and kept in radians in the dataclass, as everywhere in the code.
 _YAML_KEYS = (
     "mass",
     "com",
@@ -135,7 +135,7 @@ class ODQuadParams:
 
     @property
     def allocation_matrix(self) -> np.ndarray:
-        """N of SPEC §4: [f_z; mu2] = N sigma."""
+        """N of the paper's eq. (12): [f_z; mu2] = N sigma."""
         return _allocation(self.arm_length, self.drag_ratio)
 
     @property

@@ -1,4 +1,4 @@
-"""Rotation conventions of SPEC §2, in one place.
+"""Rotation conventions (docs/model.md §2), in one place.
 
 R0 = Rz(psi) Ry(theta) Rx(phi) (roll-pitch-yaw), R1 = R0 Rx(alpha), R2 = R1 Ry(beta).
 omega0 = T(phi0) phid0 with T's columns the world axes of the three Euler rotations.

@@ -1,4 +1,4 @@
-"""Sensor model (SPEC §7): what the controller and observer get instead of the true state.
+"""Sensor model (the paper's §7, docs/model.md §7): what the controller and observer get instead of the true state.
 
 - platform position: motion capture, white noise ``position_std`` (paper: 1e-2 m);
 - platform orientation: IMU/mocap attitude, white noise ``attitude_std`` on each RPY
@@ -89,7 +89,7 @@ def fault_generator(seed: int) -> np.random.Generator:
 
 @dataclass
 class Measurement:
-    """What the sensors report at one sample, in SPEC order."""
+    """What the sensors report at one sample, in the order of q."""
 
     q: np.ndarray  # (8,)
     qd: np.ndarray  # (8,)

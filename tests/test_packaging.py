@@ -165,3 +165,22 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     assert len(outputs) == 3 and outputs[0].startswith("comparison-") and outputs[1].startswith("episode-")
     assert [p.name for p in work.iterdir()] == ["runs"]  # every output under the one output root
     print(f"wheel test: {time.perf_counter() - start:.0f} s")
+
+
+# ------------------------------------------------------------------ self-contained docs
+OUTSIDE_CITATIONS = ("../" + "shared", "SPEC" + ".md", "SPEC" + " §", "the " + "SPEC")  # split: this file is scanned
+TEXT_SUFFIXES = {".py", ".md", ".yaml", ".yml", ".toml", ".txt", ".cfg", ""}
+
+
+def test_no_file_cites_a_document_outside_the_repository():
+    """The model's conventions and equations are docs/model.md (with the paper's equation numbers)."""
+    paths = [p for p in ROOT.rglob("*") if p.is_file() and p.suffix in TEXT_SUFFIXES]
+    skip = ("/.git/", "/build/", ".egg-info/", "/runs/", "/.venv/", "__pycache__")
+    found = []
+    for path in paths:
+        if any(part in f"/{path.relative_to(ROOT).as_posix()}" for part in skip):
+            continue
+        text = path.read_text(errors="replace")
+        found += [f"{path.relative_to(ROOT)}: {c!r}" for c in OUTSIDE_CITATIONS if c in text]
+    assert not found, "\n".join(found)
+    assert "(52)" in (ROOT / "docs" / "model.md").read_text()

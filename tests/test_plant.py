@@ -228,7 +228,7 @@ def test_fault_gains_scale_the_actuators_and_restore_nominal_undoes_them(params)
 
 
 def test_contact_wrench_maps_through_the_contact_jacobian(params, model):
-    """J_C^T h_C equals the weld's generalized force on the vehicle in SPEC coordinates."""
+    """J_C^T h_C equals the weld's generalized force on the vehicle in the model's coordinates q (docs/model.md)."""
     plant, _ = _hold_object_plant(params)
     plant.grasp()
     rng = np.random.default_rng(12)

@@ -1,4 +1,4 @@
-# ODQuad default airframe: an x500-class quadrotor with a two-axis gimbal (SPEC §7).
+# ODQuad default airframe: an x500-class quadrotor with a two-axis gimbal (docs/model.md; the paper's own values are not published).
 # The paper's own values are in its reference [17], not available; these are our choice.
 # Body order everywhere: [platform, mobile frame, rotor frame].
 mass: [1.10, 0.25, 0.85]                 # kg

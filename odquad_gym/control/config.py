@@ -27,7 +27,7 @@ def merge_settings(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dic
 
 @dataclass(frozen=True, eq=False)
 class LoopGains:
-    """Diagonal PID gains of one loop (SPEC §5 step 1)."""
+    """Diagonal PID gains of one loop (paper eqs. 19, 20, 27)."""
 
     kp: np.ndarray
     kd: np.ndarray

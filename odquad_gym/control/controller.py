@@ -1,4 +1,4 @@
-"""The paper's hierarchical two-loop model-based controller (§4, §6; SPEC §5).
+"""The paper's hierarchical two-loop model-based controller (§4, §6; docs/model.md §5).
 
 Outer loop: position PID with feedforward -> force f0 on the vehicle -> total thrust
 f_z and joint references (alpha_des, beta_des). Inner loop: attitude and joint PID ->
@@ -41,7 +41,7 @@ class ActuatorCommand:
 
 
 class TwoLoopController:
-    """SPEC §5 at a fixed control period ``dt`` (s)."""
+    """docs/model.md §5 at a fixed control period ``dt`` (s)."""
 
     def __init__(self, model, config: ControllerConfig | None = None, dt: float = 1e-3) -> None:
         self.model = model
@@ -141,7 +141,7 @@ class TwoLoopController:
         desired[0:3] = force
         self.desired_generalized_force = desired
 
-        # --- allocation, SPEC §5 step 6
+        # --- allocation, eq. (30)-(31)
         return self.allocate(q, thrust_total, desired[3:6], desired[6:8], rotation2)
 
     def _pid(self, gamma: np.ndarray, error: np.ndarray, error_rate: np.ndarray, start: int, stop: int) -> np.ndarray:

@@ -10,8 +10,8 @@ class StateVariableDifferentiator:
     """Third-order state-variable filter giving a reference and two smooth derivatives.
 
     The jerk of the filtered signal is a0 (x - x_f) - a1 x_f' - a2 x_f'', with unit DC
-    gain and poles (s + w)(s^2 + 2 zeta w s + w^2). The SPEC suggests a second-order
-    filter; there the raw input reaches x_f'' through w^2 (x - x_f), and with the paper's
+    gain and poles (s + w)(s^2 + 2 zeta w s + w^2). In a second-order
+    filter x_f'' = w^2 (x - x_f) - 2 zeta w x_f' the raw input reaches x_f'' directly, and with the paper's
     noise (1e-2 m, 1e-2 rad) the joint-reference noise (~0.03 rad) becomes ~100 rad/s^2
     of feedforward acceleration, which M_phi_delta couples into the rotor moments
     (several N of thrust noise). One more state keeps x_f'' a state, so noise enters only

@@ -1,4 +1,4 @@
-"""Momentum-based observer of the contact wrench (paper §6, SPEC §6).
+"""Momentum-based observer of the contact wrench (paper §6, eqs. 49–53; docs/model.md §6).
 
 nu = M(q) qd, nu_dot = C^T qd - g + eta + J_C^T h_C. The residual r follows
 r_dot = K_o (J_C^T h_C - r). In discrete time at the control period Ts:
@@ -6,7 +6,7 @@ r_dot = K_o (J_C^T h_C - r). In discrete time at the control period Ts:
     y_k   = (nu_k+1 - nu_k) / Ts - (eta_k + C^T qd_k - g_k)     (one-step momentum residual)
     r_k+1 = r_k + lambda (y_k - r_k),   lambda = 1 - exp(-K_o Ts)
 
-which is the SPEC's integral form r_k+1 = K_o (nu_k+1 - nu_0 - I_k+1) with K_o Ts
+which is the integral form of the paper's (52), r_k+1 = K_o (nu_k+1 - nu_0 - I_k+1) with K_o Ts
 replaced by its exact-discretization value lambda. For K_o Ts << 1 the two agree;
 lambda stays in (0, 1) for any K_o, so the update is stable and does not ring even
 where the paper's Table 2 gives K_o Ts = 1 at 1 kHz (x, y, z), at which the plain

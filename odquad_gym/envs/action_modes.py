@@ -2,7 +2,7 @@
 
 Both modes share one interface and one action space, ``Box(-1, 1, (6,), float32)``,
 ordered ``[sigma_1, sigma_2, sigma_3, sigma_4, tau_alpha, tau_beta]`` (rotor thrusts,
-gimbal servo torques; SPEC §4). The actuator range is ``[0, max_thrust]`` N per rotor
+gimbal servo torques; docs/model.md §4). The actuator range is ``[0, max_thrust]`` N per rotor
 and ``[-max_joint_torque, max_joint_torque]`` N m per servo.
 
 * :class:`ResidualActionMode` (``"residual"``): the baseline two-loop controller runs

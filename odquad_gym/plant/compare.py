@@ -4,7 +4,7 @@
 
 Prints the max abs difference of M(q), C(q, qd) qd + g(q) and g(q) between
 :class:`odquad_gym.model.ODQuadModel` and MuJoCo's ``mj_fullM`` / ``qfrc_bias``,
-mapped to SPEC coordinates with qvel = A qd (see :mod:`odquad_gym.plant.plant`).
+mapped to the model's coordinates q with qvel = A qd (see :mod:`odquad_gym.plant.plant`).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from odquad_gym.rotations import body_rate_matrix_dot
 
 
 def mujoco_dynamics_terms(plant: ODQuadPlant, q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """MuJoCo's M and C qd + g at (q, qd), mapped to SPEC coordinates (8, 8), (8,).
+    """MuJoCo's M and C qd + g at (q, qd), mapped to the model's coordinates q (8, 8), (8,).
 
     With qvel = A qd: M_spec = A^T M A and bias_spec = A^T (qfrc_bias + M A_dot qd).
     """

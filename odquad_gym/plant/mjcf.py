@@ -3,7 +3,7 @@
 Following MuJoCo Menagerie, the robot file describes only the vehicle and the scene
 file includes it and adds the world (ground, table, object, the grasp weld).
 
-Kinematic tree (SPEC §1–§2): the platform has a free joint at O; the mobile frame
+Kinematic tree (docs/model.md §1–§2): the platform has a free joint at O; the mobile frame
 hangs on hinge ``alpha`` about x0; the rotor frame on hinge ``beta`` about y1. All
 three body frames share the origin O. Mass properties come from the parameters through
 ``<inertial>`` only: geoms are visual/collision shapes with no mass.
@@ -50,7 +50,7 @@ _ROTOR_DISC_HALF_HEIGHT = 0.004
 # itself in black speckles (shadow acne) all over the rendered images; +-2 m covers the vehicle's workspace and
 # renders the floor clean (a larger shadow map at the default box still speckles).
 SHADOW_CLIP = 0.5
-_ROTOR_HEIGHT = 0.04  # rotor plane above O2 along z2; does not enter the moments (SPEC §4)
+_ROTOR_HEIGHT = 0.04  # rotor plane above O2 along z2; does not enter the moments (docs/model.md §4)
 
 ROTOR_NAMES = ("rotor1", "rotor2", "rotor3", "rotor4")
 SERVO_NAMES = ("servo_alpha", "servo_beta")
@@ -74,7 +74,7 @@ def robot_mjcf(params: ODQuadParams, motor_lag: bool = True) -> str:
     arm = p.arm_length
     lim = p.joint_limit
     rotor_xy = ((arm, 0.0), (0.0, arm), (-arm, 0.0), (0.0, -arm))
-    # Spin directions alternate: drag torque +c, -c, +c, -c about z2 (SPEC §4, row 4 of N).
+    # Spin directions alternate: drag torque +c, -c, +c, -c about z2 (row 4 of N, paper eq. 12).
     drag_signs = (1.0, -1.0, 1.0, -1.0)
     rotor_sites = "\n".join(
         f'          <site name="{name}" pos="{x:.17g} {y:.17g} {_ROTOR_HEIGHT}" size="0.01"/>\n'

@@ -2,7 +2,7 @@
 
 It plays the role of the paper's SimMechanics model (§7): an independent multibody
 engine with joint friction, hard joint stops, rotor lag, thrust and torque saturation,
-ground, table and a graspable object. State is exchanged in SPEC §2 coordinates:
+ground, table and a graspable object. State is exchanged in the model's coordinates (docs/model.md §2):
 q = [p0, (phi, theta, psi), (alpha, beta)], qd its time derivative.
 
 MuJoCo's free joint uses a different velocity: [v (world), omega (platform frame)].
@@ -143,7 +143,7 @@ class ODQuadPlant:
         mujoco.mj_forward(self.model, self.data)
 
     def positions(self) -> np.ndarray:
-        """True q (8,) in SPEC order: the first half of :meth:`state`, without the rate solve."""
+        """True q (8,) in the order of q: the first half of :meth:`state`, without the rate solve."""
         q = np.empty(8)
         q[0:3] = self.data.qpos[_QPOS_POS]
         q[3:6] = quat_to_rpy(self.data.qpos[_QPOS_QUAT])
@@ -151,7 +151,7 @@ class ODQuadPlant:
         return q
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
-        """True (q, qd) in SPEC order."""
+        """True (q, qd) in the order of q."""
         q = np.empty(8)
         q[0:3] = self.data.qpos[_QPOS_POS]
         q[3:6] = quat_to_rpy(self.data.qpos[_QPOS_QUAT])

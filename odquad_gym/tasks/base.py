@@ -96,7 +96,7 @@ class EpisodeSetup:
 
 
 def equilibrium_joints(attitude: np.ndarray, joint_limit: float) -> np.ndarray:
-    """Gimbal angles that point the thrust straight up at ``attitude`` (SPEC §5 step 3)."""
+    """Gimbal angles that point the thrust straight up at ``attitude`` (paper eqs. 21–26, docs/model.md §5 step 3)."""
     up = rpy_to_matrix(attitude).T @ np.array([0.0, 0.0, 1.0])
     joints = np.array([np.arctan2(-up[1], up[2]), np.arcsin(np.clip(up[0], -1.0, 1.0))])
     return np.clip(joints, -joint_limit, joint_limit)
@@ -105,7 +105,7 @@ def equilibrium_joints(attitude: np.ndarray, joint_limit: float) -> np.ndarray:
 def check_tilt(key: str, peak_roll_pitch_deg: np.ndarray, what: str = "") -> None:
     """Roll and pitch the gimbal can hold level thrust at: |phi|, |theta| <= the joint limit.
 
-    With R0 = Rz Ry Rx the thrust-up gimbal angles are alpha = -phi, beta = -theta (SPEC
+    With R0 = Rz Ry Rx the thrust-up gimbal angles are alpha = -phi, beta = -theta (docs/model.md
     §5 step 3), so a steady roll or pitch beyond the +-25 deg stops cannot be flown.
     """
     limit = float(np.degrees(ODQuadParams.default().joint_limit))
