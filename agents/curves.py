@@ -47,6 +47,20 @@ def read_curves(run_dir: Path) -> dict[str, dict[str, list[float]]]:
 
 
 def plot(curves: dict[str, dict], out: Path) -> None:
+    """Write the figure of :func:`draw` to ``out`` (PNG, atomically)."""
+    import io
+
+    import matplotlib.pyplot as plt
+
+    figure = draw(curves)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=110)
+    plt.close(figure)
+    atomic_write(out, buffer.getvalue())
+
+
+def draw(curves: dict[str, dict]):
+    """The matplotlib figure: return against env steps (left) and wall-clock minutes (right)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -70,12 +84,7 @@ def plot(curves: dict[str, dict], out: Path) -> None:
         ax.grid(alpha=0.3)
     axes[1].legend(fontsize=7)
     figure.tight_layout()
-    import io
-
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=110)
-    plt.close(figure)
-    atomic_write(out, buffer.getvalue())
+    return figure
 
 
 def main(argv: Sequence[str] | None = None) -> int:

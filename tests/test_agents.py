@@ -331,3 +331,25 @@ def test_training_curves_of_a_folder_without_events_is_refused(tmp_path):
     from agents import curves
 
     assert curves.main(["--runs", str(tmp_path), "--out", str(tmp_path / "c.png")]) == 2
+
+
+def test_curves_step_axis_labels_do_not_overlap():
+    """A 1M-step run: tick labels 0..1M, no "1e6" offset text drawn over the axis label, labels apart."""
+    import itertools
+
+    import matplotlib.pyplot as plt
+
+    from agents.curves import draw
+
+    steps = list(range(0, 1_000_001, 50_000))
+    curve = {"steps": steps, "wall_s": [s / 1000 for s in steps], "value": [float(s) for s in steps]}
+    figure = draw({"run": {"train": curve, "eval": curve}})
+    figure.canvas.draw()
+    axis = figure.axes[0].xaxis
+    assert axis.get_offset_text().get_text() == ""
+    assert {"200k", "1M"} <= {t.get_text() for t in axis.get_ticklabels()}
+    renderer = figure.canvas.get_renderer()
+    boxes = [t.get_window_extent(renderer) for t in axis.get_ticklabels() if t.get_text()]
+    assert all(a.x1 < b.x0 for a, b in itertools.pairwise(boxes))  # tick labels side by side, none overlapping
+    assert not any(box.overlaps(axis.label.get_window_extent(renderer)) for box in boxes)
+    plt.close(figure)
