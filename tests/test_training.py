@@ -164,7 +164,8 @@ def test_evaluate_scores_every_row_with_the_runs_reward_as_train_py_does(tmp_pat
 
 
 def format_reward(comparison: dict) -> str:
-    return ev.format_table(comparison).splitlines()[1]
+    """The table's reward line (under the title, which may wrap)."""
+    return next(line for line in ev.format_table(comparison).splitlines() if line.startswith("reward for every row"))
 
 
 def test_loaded_run_applies_the_saved_statistics(residual_run):
