@@ -184,3 +184,16 @@ def test_no_file_cites_a_document_outside_the_repository():
         found += [f"{path.relative_to(ROOT)}: {c!r}" for c in OUTSIDE_CITATIONS if c in text]
     assert not found, "\n".join(found)
     assert "(52)" in (ROOT / "docs" / "model.md").read_text()
+
+
+def test_output_root_is_runs_or_the_environment_variable(tmp_path, monkeypatch):
+    from odquad_gym import outputs
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv(outputs.OUTPUT_DIR_ENV, raising=False)
+    assert outputs.output_root() == tmp_path / "runs"
+    monkeypatch.setenv(outputs.OUTPUT_DIR_ENV, "elsewhere")
+    assert outputs.output_root() == tmp_path / "elsewhere"  # absolute, whatever was given
+    path = outputs.timestamped("comparison", ".json")
+    assert path.parent == tmp_path / "elsewhere" and path.name.startswith("comparison-") and path.suffix == ".json"
+    assert not path.parent.exists()  # naming a path creates nothing

@@ -120,7 +120,7 @@ class ODQuadPlant:
             q = np.zeros(8)
             q[0:3] = self.scene.vehicle_start
         self.set_state(q, np.zeros(8) if qd is None else qd)
-        self.reset_actuators(np.full(4, self.params.hover_thrust) if thrusts is None else thrusts)
+        self.reset_actuators(self.params.hover_command[0:4] if thrusts is None else thrusts)
         # mj_resetData restores eq_active0 (weld and joint locks inactive); made explicit here
         self.data.eq_active[:] = self.model.eq_active0
         self.data.ctrl[:] = 0.0
