@@ -353,3 +353,16 @@ def test_curves_step_axis_labels_do_not_overlap():
     assert all(a.x1 < b.x0 for a, b in itertools.pairwise(boxes))  # tick labels side by side, none overlapping
     assert not any(box.overlaps(axis.label.get_window_extent(renderer)) for box in boxes)
     plt.close(figure)
+
+
+def test_agents_bench_adds_the_ppo_row_to_the_simulator_table():
+    """The PPO row lives with the agents (odquad_gym.bench imports nothing above the envs) and still prints."""
+    from agents import bench as agents_bench
+    from odquad_gym import bench
+
+    ppo = agents_bench.ppo_steps_per_s(CONFIG_DIR / "ppo_residual_hover.yaml", rollouts=1)
+    assert ppo["ppo_steps_per_s"] > 0 and 0 < ppo["ppo_rollout_fraction"] <= 1
+    table = bench.format_table({**ppo, "env_steps_per_s": 1000.0}, agents_bench.PPO_ROWS)
+    assert "ppo_steps_per_s" in table and "ppo_rollout_fraction" in table
+    assert "ppo" not in bench.build_parser().format_help()  # the simulator benchmark knows no PPO
+    assert "ppo" in bench.build_parser((*bench.SKIPPABLE, "ppo")).format_help()
