@@ -2,7 +2,8 @@
 
 The layers, bottom up (the README's "data flows one way"):
 
-1. ``params``, ``rotations``, ``config`` (validators), ``outputs``, and the package's ``__init__`` (registration)
+1. ``params``, ``rotations``, ``config`` (validators), ``cli`` (argument types on them), ``outputs``, and the
+   package's ``__init__`` (registration)
 2. ``model``
 3. ``plant``, ``control``, ``sensors``, ``trajectories``, ``faults``
 4. ``closed_loop``, ``fast``
@@ -22,7 +23,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 LAYERS = (
-    ("odquad_gym", "odquad_gym.params", "odquad_gym.rotations", "odquad_gym.config", "odquad_gym.outputs"),
+    ("odquad_gym", "odquad_gym.params", "odquad_gym.rotations", "odquad_gym.config", "odquad_gym.cli",
+     "odquad_gym.outputs"),
     ("odquad_gym.model",),
     ("odquad_gym.plant", "odquad_gym.control", "odquad_gym.sensors", "odquad_gym.trajectories", "odquad_gym.faults"),
     ("odquad_gym.closed_loop", "odquad_gym.fast"),
@@ -31,9 +33,8 @@ LAYERS = (
     ("odquad_gym.scenarios", "odquad_gym.bench", "odquad_gym.soak", "odquad_gym.analysis"),
     ("agents", "train"),
 )
-# (importing package, imported module): arrows waiting for their fix on another branch, each to be removed with it.
-# The tasks' config validators move from envs/env_config.py to odquad_gym/config.py (issue 16, the config helper).
-KNOWN_EXCEPTIONS = {("odquad_gym.tasks", "odquad_gym.envs.env_config")}
+# (importing package, imported module): arrows waiting for their fix, each to be removed with it (none now)
+KNOWN_EXCEPTIONS: set[tuple[str, str]] = set()
 
 
 def layer_of(module: str) -> int:
