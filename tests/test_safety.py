@@ -551,8 +551,9 @@ def test_bad_run_folders_and_configs_give_one_line(tiny_run, tmp_path, capsys):
         ("odquad_gym.soak", ["--steps", "10", "--ids", "ODQuad-Nope-v0"], "invalid choice"),
         ("odquad_gym.soak", ["--steps", "10", "--episode-duration", "nan"], "--episode-duration: nan"),
         ("odquad_gym.soak", ["--steps", "10", "--max-rss-growth-mib", "-1"], "--max-rss-growth-mib"),
-        ("odquad_gym.bench", ["--ppo-config", "/nonexistent.yaml"], "does not exist"),
+        ("agents.bench", ["--ppo-config", "/nonexistent.yaml"], "does not exist"),  # the PPO row lives there
         ("odquad_gym.bench", ["--json", "/"], "is a folder"),
+        ("agents.bench", ["--skip", "nope"], "invalid choice"),
         ("agents.evaluate", ["--episodes", "0"], "--episodes: 0 is outside"),
         ("agents.evaluate", ["--skip", "nan"], "--skip: nan"),
         ("agents.evaluate", ["--seed", "-1"], "--seed: -1 is outside"),
