@@ -174,3 +174,15 @@ def test_case_study_report_reads_the_metrics_it_tabulates(tmp_path):
     metrics = json.loads((tmp_path / "free" / "metrics.json").read_text())
     row = next(line for line in text.splitlines() if line.startswith("| max position error"))
     assert f"{metrics['median']['max_pos_err_mm'][0]:.1f}" in row and row.count("–") >= 2
+
+
+@pytest.mark.parametrize("argv", [
+    ["--controller", "observer.gainz=1"], ["--controller", "allocation.priority=maybe"], ["--controller", "novalue"],
+    ["--seeds", "0"], ["--duration", "-1"],
+])
+def test_case_study_clis_refuse_bad_arguments_in_one_line(argv, tmp_path, capsys):
+    with pytest.raises(SystemExit) as stop:
+        grasp_transport.main(["--out", str(tmp_path), "--no-figures", *argv])
+    assert stop.value.code == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1 and "error" in error

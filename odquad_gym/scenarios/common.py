@@ -12,12 +12,14 @@ import numpy as np
 
 from odquad_gym import cli
 from odquad_gym.closed_loop import ClosedLoop
+from odquad_gym.config import parse_yaml
 from odquad_gym.control import ControllerConfig
 from odquad_gym.control.config import merge_settings
 from odquad_gym.rotations import wrap_angle
 
 SETTLE_TIME = 3.0  # s: metrics ignore the first seconds, the initial transient
 MAX_OVERRIDE_LENGTH = 200  # characters of one --controller KEY=VALUE
+MAX_DURATION_S = 3600.0  # s, longest case-study run
 
 
 @dataclass
@@ -124,43 +126,93 @@ def positive_int(text: str) -> int:
 
 def controller_override(text: str) -> dict:
     """``a.b=value`` -> {"a": {"b": value}}, the value read as a YAML scalar."""
-    import yaml
-
     key, sep, raw = text.partition("=")
     if not sep or not key.strip() or len(text) > MAX_OVERRIDE_LENGTH:
         raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text[:40]!r}")
-    value = yaml.safe_load(raw)
+    try:
+        value = parse_yaml(raw, f"--controller {key.strip()[:40]}")
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
     for part in reversed(key.strip().split(".")):
         value = {part: value}
     return value
 
 
-def controller_config(overrides: list[dict]) -> ControllerConfig:
-    """The default controller with the ``--controller`` overrides, validated (ValueError)."""
-    merged: dict = {}
-    for override in overrides:
-        merged = merge_settings(merged, override)
-    return ControllerConfig.default_with(merged, where="--controller")
-
-
-def base_parser(description: str, default_duration: float) -> argparse.ArgumentParser:
-    parser = cli.ArgumentParser(description=description)
-    parser.add_argument("--out", type=Path, required=True, help="folder for metrics.json and the figures")
-    parser.add_argument("--duration", type=float, default=default_duration, help="simulated seconds")
-    parser.add_argument("--seed", type=int, default=0, help="first sensor-noise seed (figures are of this one)")
-    parser.add_argument("--seeds", type=positive_int, default=10, help="number of noise seeds, from --seed on")
-    parser.add_argument("--no-compensation", action="store_true", help="ablation: no wrench compensation")
-    parser.add_argument("--no-figures", action="store_true", help="write metrics.json only")
+def add_controller_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--controller", type=controller_override, action="append", default=[], metavar="KEY=VALUE",
         help="override a key of configs/controller/paper.yaml, dotted for nested keys, e.g. "
              "observer.gain_scale=1.0 or allocation.priority=false (repeatable)",
     )
+
+
+def merged_overrides(overrides: list[dict]) -> dict:
+    """The ``--controller`` overrides as one nested mapping (later ones win)."""
+    merged: dict = {}
+    for override in overrides:
+        merged = merge_settings(merged, override)
+    return merged
+
+
+def controller_config(overrides: list[dict]) -> ControllerConfig:
+    """The default controller with the ``--controller`` overrides, validated (ValueError)."""
+    return ControllerConfig.default_with(merged_overrides(overrides), where="--controller")
+
+
+def base_parser(description: str, default_duration: float) -> argparse.ArgumentParser:
+    parser = cli.ArgumentParser(description=description)
+    parser.add_argument("--out", type=cli.output_dir, required=True, help="folder for metrics.json and the figures")
+    parser.add_argument("--duration", type=cli.float_in(0.0, MAX_DURATION_S, low_open=True), default=default_duration,
+                        help="simulated seconds")
+    parser.add_argument("--seed", type=cli.int_in(0), default=0, help="first sensor-noise seed (figures are of this one)")
+    parser.add_argument("--seeds", type=positive_int, default=10, help="number of noise seeds, from --seed on")
+    parser.add_argument("--no-compensation", action="store_true", help="ablation: no wrench compensation")
+    parser.add_argument("--no-figures", action="store_true", help="write metrics.json only")
+    add_controller_option(parser)
     parser.add_argument(
         "--reference-loop", action="store_true",
         help="run the readable Python ClosedLoop instead of the compiled one (same results, ~25x slower)",
     )
     return parser
+
+
+def parse_case_study(parser: argparse.ArgumentParser, argv: list[str] | None):
+    """(args, controller config) of a case-study command line; a bad override exits 2."""
+    args = parser.parse_args(argv)
+    try:
+        return args, controller_config(args.controller)
+    except ValueError as error:
+        parser.error(str(error))
+
+
+def fly_seeds(args, build, measure, plot_first) -> tuple[list[dict], float]:
+    """One run per seed: ``build(seed)`` -> loop, ``measure(loop, log)`` -> metrics,
+    ``plot_first(log, seed)`` for the first seed (unless --no-figures); (per seed, wall s)."""
+    per_seed, wall_total = [], 0.0
+    for index, seed in enumerate(seed_list(args.seed, args.seeds)):
+        loop = build(seed)
+        log, wall = run(loop, args.duration)
+        wall_total += wall
+        per_seed.append({"seed": seed, **measure(loop, log)})
+        if index == 0 and not args.no_figures:
+            args.out.mkdir(parents=True, exist_ok=True)
+            plot_first(log, seed)
+    return per_seed, wall_total
+
+
+def case_study_metrics(scenario: str, args, per_seed: list[dict], wall_s: float, **extra) -> dict:
+    """metrics.json of a case study: the settings, the median/max summary, every seed."""
+    return {
+        "scenario": scenario,
+        "duration_s": args.duration,
+        "seeds": [run["seed"] for run in per_seed],
+        "wrench_compensation": not args.no_compensation,
+        "controller_overrides": merged_overrides(args.controller),
+        "wall_time_s": wall_s,
+        **extra,
+        **aggregate([{k: v for k, v in run.items() if k != "seed"} for run in per_seed]),
+        "per_seed": per_seed,
+    }
 
 
 # ------------------------------------------------------------------ figures

@@ -25,8 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from odquad_gym import cli
-from odquad_gym.control.config import merge_settings
-from odquad_gym.scenarios.common import controller_override, positive_int
+from odquad_gym.scenarios.common import add_controller_option, merged_overrides, positive_int
 
 ENV_ID = "ODQuad-Hover-v0"
 HOVER_POSITION = (0.0, 0.0, 1.2)  # m: mid-height of the hover task's box, far from the ground
@@ -146,7 +145,7 @@ def degrees_list(text: str) -> list[float]:
 
 def main(argv: list[str] | None = None) -> dict:
     parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True, help="folder for metrics.json and success.png")
+    parser.add_argument("--out", type=cli.output_dir, required=True, help="folder for metrics.json and success.png")
     parser.add_argument("--seeds", type=positive_int, default=10, help="episode seeds per cell (0 .. N-1)")
     parser.add_argument("--first-seed", type=int, default=0, help="first episode seed")
     parser.add_argument("--tilts", type=degrees_list, default=list(DEFAULT_TILTS_DEG),
@@ -156,17 +155,10 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--inner-limit", type=float, default=15.0,
                         help="deg: the summary's inner region |roll|, |pitch| <= this")
     parser.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1, help="worker processes")
-    parser.add_argument(
-        "--controller", type=controller_override, action="append", default=[], metavar="KEY=VALUE",
-        help="override a key of configs/controller/paper.yaml, e.g. allocation.priority=false (repeatable)",
-    )
+    add_controller_option(parser)
     args = parser.parse_args(argv)
-    if args.out.exists() and not args.out.is_dir():
-        parser.error(f"--out {str(args.out)[:80]!r} is a file, not a folder")
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
-    controller: dict = {}
-    for override in args.controller:
-        controller = merge_settings(controller, override)
+    controller = merged_overrides(args.controller)
     try:
         cells = fly_envelope(args.tilts, args.yaws, seeds, args.workers, {"controller": controller})
     except ValueError as error:  # e.g. a set-point beyond the gimbal's reach

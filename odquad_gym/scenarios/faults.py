@@ -15,13 +15,11 @@ from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
 from odquad_gym import cli
-from odquad_gym.control.config import merge_settings
-from odquad_gym.scenarios.common import controller_override, positive_int
+from odquad_gym.scenarios.common import add_controller_option, merged_overrides, positive_int
 
 ONSET_S = 2.0  # s: hover and track faults start once the initial transient is over
 CARRY_ONSET_S = 18.0  # s: grasp-transport faults start in the loaded hover, after the lift
@@ -105,18 +103,11 @@ def describe(episodes: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> dict:
     parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, required=True, help="folder for faults.json and faults.md")
+    parser.add_argument("--out", type=cli.output_dir, required=True, help="folder for faults.json and faults.md")
     parser.add_argument("--seeds", type=positive_int, default=2, help="episode seeds per case (0 .. N-1)")
-    parser.add_argument(
-        "--controller", type=controller_override, action="append", default=[], metavar="KEY=VALUE",
-        help="override a key of configs/controller/paper.yaml, e.g. allocation.priority=false (repeatable)",
-    )
+    add_controller_option(parser)
     args = parser.parse_args(argv)
-    if args.out.exists() and not args.out.is_dir():
-        parser.error(f"--out {str(args.out)[:80]!r} is a file, not a folder")
-    controller: dict = {}
-    for override in args.controller:
-        controller = merge_settings(controller, override)
+    controller = merged_overrides(args.controller)
     seeds = list(range(args.seeds))
     results = []
     try:

@@ -13,15 +13,14 @@ import sys
 from odquad_gym.fast.closed_loop import build_loop
 from odquad_gym.plant import SceneGeometry
 from odquad_gym.scenarios.common import (
-    aggregate,
     base_parser,
-    controller_config,
+    case_study_metrics,
+    fly_seeds,
+    parse_case_study,
     plot_joints,
     plot_reference,
     plot_tracking_errors,
     print_summary,
-    run,
-    seed_list,
     tracking_metrics,
     write_metrics,
 )
@@ -33,37 +32,21 @@ PAPER = {"max_pos_err_mm": [5.0, 5.0, 15.0], "max_att_err_deg": [5.0, 5.0, 5.0],
 
 def main(argv: list[str] | None = None) -> dict:
     trajectory = free_motion_trajectory()
-    parser = base_parser(__doc__.splitlines()[0], trajectory.duration)
-    args = parser.parse_args(argv)
-    try:
-        controller = controller_config(args.controller)
-    except ValueError as error:
-        parser.exit(2, f"free_motion: {error}\n")
-    per_seed, wall_total = [], 0.0
-    for index, seed in enumerate(seed_list(args.seed, args.seeds)):
-        loop = build_loop(
+    args, controller = parse_case_study(base_parser(__doc__.splitlines()[0], trajectory.duration), argv)
+
+    def build(seed: int):
+        return build_loop(
             trajectory, seed, compensation=not args.no_compensation, scene=SceneGeometry(with_object=False),
             fast=not args.reference_loop, controller_config=controller,
         )
-        log, wall = run(loop, args.duration)
-        wall_total += wall
-        per_seed.append({"seed": seed, **tracking_metrics(log)})
-        if index == 0 and not args.no_figures:
-            args.out.mkdir(parents=True, exist_ok=True)
-            plot_reference(log, args.out / "fig3_desired_trajectory.png", "Free motion: desired platform trajectory (Fig. 3)")
-            plot_tracking_errors(log, args.out / "fig4_tracking_errors.png", f"Free motion: position and orientation errors, seed {seed} (Fig. 4)")
-            plot_joints(log, args.out / "fig5_joint_errors.png", f"Free motion: joint errors and servo torques, seed {seed} (Fig. 5)")
-    metrics = {
-        "scenario": "free_motion",
-        "duration_s": args.duration,
-        "seeds": [run["seed"] for run in per_seed],
-        "wrench_compensation": not args.no_compensation,
-        "controller_overrides": args.controller,
-        "wall_time_s": wall_total,
-        "paper_reported": PAPER,
-        **aggregate([{k: v for k, v in run.items() if k != "seed"} for run in per_seed]),
-        "per_seed": per_seed,
-    }
+
+    def plot_first(log, seed: int) -> None:
+        plot_reference(log, args.out / "fig3_desired_trajectory.png", "Free motion: desired platform trajectory (Fig. 3)")
+        plot_tracking_errors(log, args.out / "fig4_tracking_errors.png", f"Free motion: position and orientation errors, seed {seed} (Fig. 4)")
+        plot_joints(log, args.out / "fig5_joint_errors.png", f"Free motion: joint errors and servo torques, seed {seed} (Fig. 5)")
+
+    per_seed, wall = fly_seeds(args, build, lambda loop, log: tracking_metrics(log), plot_first)
+    metrics = case_study_metrics("free_motion", args, per_seed, wall, paper_reported=PAPER)
     write_metrics(args.out, metrics)
     print_summary(metrics)
     return metrics

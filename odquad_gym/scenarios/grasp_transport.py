@@ -27,16 +27,15 @@ from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import GraspRule, SceneGeometry, grasp_position
 from odquad_gym.scenarios.common import (
     SETTLE_TIME,
-    aggregate,
     base_parser,
-    controller_config,
+    case_study_metrics,
+    fly_seeds,
+    parse_case_study,
     plot_joints,
     plot_reference,
     plot_tracking_errors,
     plot_wrench,
     print_summary,
-    run,
-    seed_list,
     tracking_metrics,
     write_metrics,
 )
@@ -113,41 +112,27 @@ def z_recovery(t: np.ndarray, z_error: np.ndarray, lift_time: float) -> dict:
 def main(argv: list[str] | None = None) -> dict:
     scene = SceneGeometry()
     params = ODQuadParams.default()
-    duration = grasp_transport_trajectory(grasp_position(scene, params)).duration
-    parser = base_parser(__doc__.splitlines()[0], duration)
-    args = parser.parse_args(argv)
-    try:
-        controller = controller_config(args.controller)
-    except ValueError as error:
-        parser.exit(2, f"grasp_transport: {error}\n")
-    per_seed, wall_total = [], 0.0
-    for index, seed in enumerate(seed_list(args.seed, args.seeds)):
-        loop = build_case_study_loop(seed, not args.no_compensation, not args.reference_loop, scene, controller)
-        log, wall = run(loop, args.duration)
-        wall_total += wall
-        per_seed.append({"seed": seed, **case_metrics(loop, log, params, scene)})
-        if index == 0 and not args.no_figures:
-            args.out.mkdir(parents=True, exist_ok=True)
-            plot_reference(log, args.out / "grasp_desired_trajectory.png", "Grasp and transport: desired trajectory")
-            plot_tracking_errors(log, args.out / "fig7_tracking_errors.png", f"Grasp and transport: position and orientation errors, seed {seed} (Fig. 7)")
-            plot_joints(log, args.out / "fig8_joint_errors_torques.png", f"Grasp and transport: joint errors and torques, seed {seed} (Fig. 8)")
-            plot_wrench(log, args.out / "fig9_wrench.png", f"Grasp and transport: estimated vs true contact wrench, seed {seed} (Fig. 9)")
     trajectory = grasp_transport_trajectory(grasp_position(scene, params))
-    metrics = {
-        "scenario": "grasp_transport",
-        "duration_s": args.duration,
-        "seeds": [run["seed"] for run in per_seed],
-        "wrench_compensation": not args.no_compensation,
-        "controller_overrides": args.controller,
-        "wall_time_s": wall_total,
-        "load_mass_kg": scene.object_mass,
-        "lift_time_s": trajectory.lift_time,
-        "z_recovery_rule": f"|e_z| within {Z_RECOVERY_SIGMAS:g} x the RMS z error of the free hover "
-                           f"{NOISE_WINDOW[0]:g}-{NOISE_WINDOW[1]:g} s, from the lift on",
-        "paper_reported": PAPER,
-        **aggregate([{k: v for k, v in run.items() if k != "seed"} for run in per_seed]),
-        "per_seed": per_seed,
-    }
+    args, controller = parse_case_study(base_parser(__doc__.splitlines()[0], trajectory.duration), argv)
+
+    def build(seed: int):
+        return build_case_study_loop(seed, not args.no_compensation, not args.reference_loop, scene, controller)
+
+    def plot_first(log, seed: int) -> None:
+        plot_reference(log, args.out / "grasp_desired_trajectory.png", "Grasp and transport: desired trajectory")
+        plot_tracking_errors(log, args.out / "fig7_tracking_errors.png", f"Grasp and transport: position and orientation errors, seed {seed} (Fig. 7)")
+        plot_joints(log, args.out / "fig8_joint_errors_torques.png", f"Grasp and transport: joint errors and torques, seed {seed} (Fig. 8)")
+        plot_wrench(log, args.out / "fig9_wrench.png", f"Grasp and transport: estimated vs true contact wrench, seed {seed} (Fig. 9)")
+
+    per_seed, wall = fly_seeds(args, build, lambda loop, log: case_metrics(loop, log, params, scene), plot_first)
+    metrics = case_study_metrics(
+        "grasp_transport", args, per_seed, wall,
+        load_mass_kg=scene.object_mass,
+        lift_time_s=trajectory.lift_time,
+        z_recovery_rule=f"|e_z| within {Z_RECOVERY_SIGMAS:g} x the RMS z error of the free hover "
+                        f"{NOISE_WINDOW[0]:g}-{NOISE_WINDOW[1]:g} s, from the lift on",
+        paper_reported=PAPER,
+    )
     write_metrics(args.out, metrics)
     print_summary(metrics)
     return metrics
