@@ -1,5 +1,8 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
+import yaml
 
 from odquad_gym.model import ODQuadModel
 from odquad_gym.params import ODQuadParams
@@ -20,3 +23,15 @@ def random_state(rng: np.random.Generator, joint_limit: float = 0.43) -> tuple[n
     q = np.concatenate([rng.uniform(-2, 2, 3), rng.uniform(-1.2, 1.2, 3), rng.uniform(-joint_limit, joint_limit, 2)])
     qd = rng.normal(size=8) * 2.0
     return q, qd
+
+
+def write_training_config(folder: Path, name: str, settings: dict, **changes) -> Path:
+    """ppo_residual_hover.yaml with ``settings`` then ``changes`` applied, written to folder/name.yaml."""
+    from agents.config import CONFIG_DIR
+
+    raw = yaml.safe_load((CONFIG_DIR / "ppo_residual_hover.yaml").read_text())
+    raw.update(settings)
+    raw.update(changes)
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return path

@@ -47,6 +47,7 @@ from agents.training import TrainingError, train
 from agents.training import main as train_main
 from odquad_gym.config import MAX_YAML_BYTES, QUOTE_CHARS, load_yaml, parse_yaml, quote
 from odquad_gym.params import ODQuadParams
+from tests.conftest import write_training_config
 
 ROOT = Path(__file__).resolve().parent.parent
 HOVER = "ODQuad-Hover-v0"
@@ -67,12 +68,7 @@ torch.set_num_threads(1)
 
 
 def write_config(folder: Path, name: str = "ppo_safety", **changes) -> Path:
-    raw = yaml.safe_load((CONFIG_DIR / "ppo_residual_hover.yaml").read_text())
-    raw.update(TINY)
-    raw.update(changes)
-    path = folder / f"{name}.yaml"
-    path.write_text(yaml.safe_dump(raw, sort_keys=False))
-    return path
+    return write_training_config(folder, name, TINY, **changes)
 
 
 def quiet_train(*args, **kwargs):

@@ -27,6 +27,7 @@ from agents import evaluate as ev
 from agents import run_folder as rf
 from agents.config import CONFIG_DIR, load_config
 from agents.training import TrainingError, main, train
+from tests.conftest import write_training_config
 
 ROOT = Path(__file__).resolve().parent.parent
 torch.set_num_threads(1)
@@ -45,12 +46,7 @@ SMALL = {
 
 
 def write_config(folder: Path, name: str = "ppo_test", **changes) -> Path:
-    raw = yaml.safe_load((CONFIG_DIR / "ppo_residual_hover.yaml").read_text())
-    raw.update(SMALL)
-    raw.update(changes)
-    path = folder / f"{name}.yaml"
-    path.write_text(yaml.safe_dump(raw, sort_keys=False))
-    return path
+    return write_training_config(folder, name, SMALL, **changes)
 
 
 def manifest(run_dir: Path) -> dict:
