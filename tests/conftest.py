@@ -1,3 +1,6 @@
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -35,3 +38,20 @@ def write_training_config(folder: Path, name: str, settings: dict, **changes) ->
     path = folder / f"{name}.yaml"
     path.write_text(yaml.safe_dump(raw, sort_keys=False))
     return path
+
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def start_train_process(args: list[str]) -> subprocess.Popen:
+    """``python train.py ARGS --no-progress-bar --no-compare`` in its own session (for signals),
+    output captured, one torch thread."""
+    return subprocess.Popen(
+        [sys.executable, str(ROOT / "train.py"), *args, "--no-progress-bar", "--no-compare"],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )

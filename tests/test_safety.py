@@ -47,7 +47,7 @@ from agents.training import TrainingError, train
 from agents.training import main as train_main
 from odquad_gym.config import MAX_YAML_BYTES, QUOTE_CHARS, load_yaml, parse_yaml, quote
 from odquad_gym.params import ODQuadParams
-from tests.conftest import write_training_config
+from tests.conftest import start_train_process, write_training_config
 
 ROOT = Path(__file__).resolve().parent.parent
 HOVER = "ODQuad-Hover-v0"
@@ -338,15 +338,7 @@ def test_two_concurrent_processes_on_one_folder(tmp_path):
 
 # ------------------------------------------------------------------ 4. kill -9 at any moment
 def start_train(args: list[str]) -> subprocess.Popen:
-    return subprocess.Popen(
-        [sys.executable, str(ROOT / "train.py"), *args, "--no-progress-bar", "--no-compare"],
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        start_new_session=True,
-        env={**os.environ, "OMP_NUM_THREADS": "1"},
-    )
+    return start_train_process(args)
 
 
 def wait_until(condition, process: subprocess.Popen, timeout: float = 120.0) -> None:

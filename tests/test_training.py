@@ -13,7 +13,6 @@ import os
 import shutil
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -27,7 +26,7 @@ from agents import evaluate as ev
 from agents import run_folder as rf
 from agents.config import CONFIG_DIR, load_config
 from agents.training import TrainingError, main, train
-from tests.conftest import write_training_config
+from tests.conftest import start_train_process, write_training_config
 
 ROOT = Path(__file__).resolve().parent.parent
 torch.set_num_threads(1)
@@ -289,25 +288,7 @@ def test_corrupt_or_incompatible_trained_run_is_refused(tmp_path, residual_run):
 
 # ------------------------------------------------------------------ signals
 def start_train(config: Path, run_dir: Path) -> subprocess.Popen:
-    command = [
-        sys.executable,
-        str(ROOT / "train.py"),
-        "--config",
-        str(config),
-        "--run-dir",
-        str(run_dir),
-        "--no-progress-bar",
-        "--no-compare",
-    ]
-    return subprocess.Popen(
-        command,
-        cwd=ROOT,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        start_new_session=True,
-        env={**os.environ, "OMP_NUM_THREADS": "1"},
-    )
+    return start_train_process(["--config", str(config), "--run-dir", str(run_dir)])
 
 
 def wait_for_first_checkpoint(process: subprocess.Popen, run_dir: Path, timeout: float = 60.0) -> None:
