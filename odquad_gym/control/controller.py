@@ -61,6 +61,7 @@ class TwoLoopController:
         self.joint_reference_limit = self.params.joint_limit - cfg.joint_reference_margin
         self.joint_filter = StateVariableDifferentiator(2, cfg.filter_natural_frequency, cfg.filter_damping, dt)
         self._allocation_inverse = self.params.allocation_inverse
+        self._actuator_lower, self._actuator_upper = self.params.actuator_lower, self.params.actuator_upper
         self.integral = np.zeros(8)
         # diagnostics of the last step, for logs and observations
         self.joint_reference_raw = np.zeros(2)
@@ -176,20 +177,19 @@ class TwoLoopController:
         wrench_rotor = np.concatenate([[thrust_total], rotation2.T @ moment_world])
         self.allocation_demand = self._allocation_inverse @ wrench_rotor
         demand = self.allocation_demand
-        feasible = bool(np.all((demand >= 0.0) & (demand <= self.params.max_thrust)))
-        if cfg.allocation_priority and not feasible:
+        lower, upper = self._actuator_lower, self._actuator_upper
+        rotor_beyond = (demand < lower[0:4]) | (demand > upper[0:4])
+        if cfg.allocation_priority and rotor_beyond.any():
             thrusts = prioritized_thrusts(self._allocation_inverse, wrench_rotor, self.params.max_thrust)
         else:
             thrusts = demand
-        thrusts = np.clip(thrusts, 0.0, self.params.max_thrust)
+        thrusts = np.clip(thrusts, lower[0:4], upper[0:4])
         if cfg.servo_achieved_moment:
             moment_world = rotation2 @ (self.params.allocation_matrix[1:4] @ thrusts)
         axes = self.model.rotational_axes(q)
         torques = eta_joints - axes[6:8] @ moment_world
-        max_torque = self.params.max_joint_torque
-        rotor_beyond = (demand < 0.0) | (demand > self.params.max_thrust)
-        self.saturated = np.concatenate([rotor_beyond, np.abs(torques) > max_torque])
-        return ActuatorCommand(thrusts, np.clip(torques, -max_torque, max_torque))
+        self.saturated = np.concatenate([rotor_beyond, (torques < lower[4:6]) | (torques > upper[4:6])])
+        return ActuatorCommand(thrusts, np.clip(torques, lower[4:6], upper[4:6]))
 
 
 def largest_step(start: np.ndarray, direction: np.ndarray, upper: float) -> float:
