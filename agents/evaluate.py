@@ -561,6 +561,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Compare trained runs with the analytic controller on the same seeds.",
     )
     parser.add_argument("--runs", nargs="*", default=[], metavar="DIR", help="train.py run folders")
+    parser.add_argument(
+        "--sweep",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="an agents.sweep folder: every finished trial, aggregated per config (IQM, CIs; agents.sweep_eval)",
+    )
     parser.add_argument("--env", default=None, help="env id (default: the runs' env, else ODQuad-GraspTransport-v0)")
     parser.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=20)
     parser.add_argument("--seed", type=int_in(0, MAX_SEED), default=1000, help="episode i uses reset(seed=SEED + i)")
@@ -609,6 +616,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.sweep is not None:
+        return _main_sweep(parser, args)
     out = (args.out or timestamped("comparison")).resolve()
     try:
         compare(
@@ -630,6 +639,34 @@ def main(argv: Sequence[str] | None = None) -> int:
         return fail(parser.prog, str(error))
     except OSError as error:  # the output folder cannot be written
         return fail(parser.prog, f"{error.filename or out}: {error.strerror or error}")
+    return 0
+
+
+def _main_sweep(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    """``--sweep DIR``: agents.sweep_eval over the sweep's trials (the same episode options)."""
+    from agents.sweep_eval import evaluate_sweep
+
+    if args.runs or args.full_baseline:
+        return fail(parser.prog, "--sweep DIR evaluates the sweep's trials; do not pass --runs or --full-baseline")
+    try:
+        evaluate_sweep(
+            args.sweep,
+            episodes=args.episodes,
+            seed=args.seed,
+            overrides=dict(args.override),
+            out=args.out,
+            env_id=args.env,
+            max_episode_steps=args.max_episode_steps,
+            skip_seconds=args.skip,
+            best=args.best,
+            plots=not args.no_plots,
+            trust_pickle=args.trust_pickle,
+            reward=args.reward,
+        )
+    except ValueError as error:  # sweep.json, run folders, overrides
+        return fail(parser.prog, str(error))
+    except OSError as error:
+        return fail(parser.prog, f"{error.filename or args.sweep}: {error.strerror or error}")
     return 0
 
 

@@ -1,0 +1,157 @@
+"""Aggregate statistics over training seeds, as rliable defines them (Agarwal et al., NeurIPS 2021).
+
+Scores are a matrix ``(runs, tasks)``: one row per training seed, one column per task.
+In this project a *task* is a held-out episode (the same ``reset(seed=...)`` for every
+run), so the columns are paired across runs and against the analytic controller.
+
+* :func:`iqm`: the interquartile mean of all scores, ``scipy.stats.trim_mean(x, 0.25)``
+  of the flattened matrix (rliable's ``aggregate_iqm``): the mean of the middle 50 %,
+  ``int(0.25 n)`` values cut at each end.
+* :func:`stratified_bootstrap_ci`: rliable's ``StratifiedBootstrap`` (``task_bootstrap=False``)
+  with the percentile interval: every replicate resamples the runs with replacement,
+  independently in each task (column), and applies the aggregate; the interval is the
+  ``(1 - size)/2`` and ``(1 + size)/2`` quantiles of the replicates.
+* :func:`probability_of_improvement`: rliable's P(X > Y): per task, the Mann-Whitney
+  statistic of the runs of X against those of Y (ties count 1/2) divided by ``n_x n_y``,
+  averaged over tasks. ``lower_is_better`` turns it into P(X < Y) for error metrics.
+
+The ``rliable`` package itself is not a dependency: it imports ``arch``, which does not
+import with the pandas that Ray needs (``arch`` 7.2 against pandas 3), and these three
+definitions are a few lines of NumPy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+IQM_CUT = 0.25  # proportion cut at each end: the interquartile mean
+CI_SIZE = 0.95
+# rliable's default number of bootstrap replicates; vectorized, it takes well under a second for 10 x 100 scores
+BOOTSTRAP_REPS = 50_000
+# replicates are aggregated in blocks of this many, so that memory stays bounded for large matrices
+BLOCK_VALUES = 4_000_000
+
+
+def _matrix(scores, key: str = "scores") -> np.ndarray:
+    array = np.asarray(scores, dtype=float)
+    if array.ndim == 1:
+        array = array[:, None]  # one task
+    if array.ndim != 2 or array.shape[0] < 1 or array.shape[1] < 1:
+        raise ValueError(f"{key}: expected a (runs, tasks) matrix, got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{key}: scores must be finite")
+    return array
+
+
+def iqm(scores, axis=None) -> float | np.ndarray:
+    """Interquartile mean of all the values (``axis=None``) or along ``axis``."""
+    return stats.trim_mean(np.asarray(scores, dtype=float), IQM_CUT, axis=axis)
+
+
+def mean(scores, axis=None) -> float | np.ndarray:
+    return np.mean(np.asarray(scores, dtype=float), axis=axis)
+
+
+AGGREGATES: dict[str, Callable] = {"iqm": iqm, "mean": mean}
+
+
+@dataclass
+class Estimate:
+    value: float
+    low: float
+    high: float
+
+    def to_json(self) -> dict[str, float]:
+        return {"value": float(self.value), "ci_low": float(self.low), "ci_high": float(self.high)}
+
+
+def stratified_bootstrap_ci(
+    scores,
+    aggregate: str = "iqm",
+    reps: int = BOOTSTRAP_REPS,
+    size: float = CI_SIZE,
+    seed: int = 0,
+) -> Estimate:
+    """The aggregate of ``scores`` (runs, tasks) and its stratified-bootstrap percentile interval."""
+    matrix = _matrix(scores)
+    if aggregate not in AGGREGATES:
+        raise ValueError(f"aggregate: {aggregate!r} is not one of {sorted(AGGREGATES)}")
+    if not 0.0 < size < 1.0:
+        raise ValueError(f"size: {size} must be in (0, 1)")
+    if reps < 1:
+        raise ValueError(f"reps: {reps} must be >= 1")
+    function = AGGREGATES[aggregate]
+    runs, tasks = matrix.shape
+    rng = np.random.default_rng(seed)
+    columns = np.arange(tasks)
+    block = max(1, BLOCK_VALUES // matrix.size)
+    replicates = []
+    for start in range(0, reps, block):
+        count = min(block, reps - start)
+        rows = rng.integers(0, runs, size=(count, runs, tasks))  # each task's runs resampled on their own
+        resampled = matrix[rows, columns]  # (count, runs, tasks)
+        replicates.append(function(resampled.reshape(count, -1), axis=1))
+    values = np.concatenate(replicates)
+    low, high = np.quantile(values, [(1.0 - size) / 2.0, (1.0 + size) / 2.0])
+    return Estimate(float(function(matrix)), float(low), float(high))
+
+
+def probability_of_improvement(x, y, lower_is_better: bool = False) -> float:
+    """P(X beats Y) over tasks: ``x`` (runs_x, tasks), ``y`` (runs_y, tasks), the same tasks."""
+    a, b = _matrix(x, "x"), _matrix(y, "y")
+    if a.shape[1] != b.shape[1]:
+        raise ValueError(f"y: {b.shape[1]} tasks, x has {a.shape[1]}")
+    if lower_is_better:
+        a, b = -a, -b
+    wins = (a[:, None, :] > b[None, :, :]).astype(float) + 0.5 * (a[:, None, :] == b[None, :, :])
+    return float(np.mean(wins.mean(axis=(0, 1))))
+
+
+def probability_of_improvement_ci(
+    x, y, lower_is_better: bool = False, reps: int = BOOTSTRAP_REPS, size: float = CI_SIZE, seed: int = 0
+) -> Estimate:
+    """:func:`probability_of_improvement` and its interval, both ``x``'s and ``y``'s runs resampled per task."""
+    a, b = _matrix(x, "x"), _matrix(y, "y")
+    if a.shape[1] != b.shape[1]:
+        raise ValueError(f"y: {b.shape[1]} tasks, x has {a.shape[1]}")
+    sign = -1.0 if lower_is_better else 1.0
+    a, b = sign * a, sign * b
+    rng = np.random.default_rng(seed)
+    columns = np.arange(a.shape[1])
+    pair = a.shape[0] * b.shape[0] * a.shape[1]
+    block = max(1, BLOCK_VALUES // pair)
+    replicates = []
+    for start in range(0, reps, block):
+        count = min(block, reps - start)
+        ra = a[rng.integers(0, a.shape[0], size=(count, a.shape[0], a.shape[1])), columns]
+        rb = b[rng.integers(0, b.shape[0], size=(count, b.shape[0], b.shape[1])), columns]
+        wins = (ra[:, :, None, :] > rb[:, None, :, :]) + 0.5 * (ra[:, :, None, :] == rb[:, None, :, :])
+        replicates.append(wins.mean(axis=(1, 2, 3)))
+    values = np.concatenate(replicates)
+    low, high = np.quantile(values, [(1.0 - size) / 2.0, (1.0 + size) / 2.0])
+    return Estimate(probability_of_improvement(a, b), float(low), float(high))  # a, b already signed
+
+
+def paired_percent_difference(policy, reference) -> np.ndarray:
+    """``100 (x - ref) / |ref|`` per run and task: ``policy`` (runs, tasks) against ``reference`` (tasks,)."""
+    x = _matrix(policy, "policy")
+    ref = np.asarray(reference, dtype=float).reshape(-1)
+    if ref.shape[0] != x.shape[1]:
+        raise ValueError(f"reference: {ref.shape[0]} tasks, the policy has {x.shape[1]}")
+    if np.any(ref == 0) or not np.all(np.isfinite(ref)):
+        raise ValueError("reference: every task's reference value must be finite and non-zero")
+    return 100.0 * (x - ref[None, :]) / np.abs(ref)[None, :]
+
+
+__all__ = [
+    "Estimate",
+    "iqm",
+    "paired_percent_difference",
+    "probability_of_improvement",
+    "probability_of_improvement_ci",
+    "stratified_bootstrap_ci",
+]

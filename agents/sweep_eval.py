@@ -1,0 +1,201 @@
+"""Evaluation of a sweep (``python -m agents.evaluate --sweep DIR``): every trial on the same held-out
+episodes, aggregated per config over its training seeds.
+
+For each config of ``DIR/sweep.json``, :func:`agents.evaluate.compare` runs the analytic
+controller and every finished trial of the config on episodes ``reset(seed=SEED + i)``,
+i = 0 .. episodes-1, in the config's own scenario (its ``env_overrides``, as train.py's
+final comparison does, plus ``--override``): the same episodes for every seed and for
+the controller, so each policy episode has its controller twin. The scores of a config
+are a matrix (seeds, episodes) per metric; with :mod:`agents.statistics`:
+
+* ``success``: mean over seeds and episodes (a 0/100 score has no interquartile mean)
+  with its 95 % stratified-bootstrap interval;
+* ``pos_rms_mm``, ``att_rms_deg``: IQM over seeds x episodes and its 95 % interval;
+* ``d_pos_rms_pct``, ``d_att_rms_pct``: the paired per-episode differences against the
+  controller on the same episode, ``100 (x - x_analytic) / x_analytic``, IQM and interval
+  (negative: smaller error than the controller);
+* ``p_improve_pos``, ``p_improve_att``: probability of improvement, P(policy error <
+  controller error) on an episode, averaged over episodes, with its interval.
+
+The interval resamples the seeds (with replacement) independently in each episode
+(rliable's stratified bootstrap, episodes as its tasks). Trials that are not finished
+are left out and listed. Writes ``sweep_evaluation.json`` (every estimate, the per-seed
+means, the table) and each config's ``comparison.json`` under ``<out>/<config>/``.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents import run_folder as rf
+from agents import statistics as st
+from agents.sweep import CONFIGS_DIR, FINISHED, read_index
+
+OUTPUT_FILE = "sweep_evaluation.json"
+ERROR_METRICS = ("pos_rms_mm", "att_rms_deg")  # lower is better; paired against the controller
+ANALYTIC_AGENT = "analytic"  # agents.evaluate's reference row
+
+
+def _scores(comparison: Mapping[str, Any], names: list[str], key: str) -> np.ndarray:
+    """(runs, episodes) matrix of ``key`` from compare()'s per-episode records."""
+    return np.array(
+        [[float(e["success"]) * 100.0 if key == "success" else e[key] for e in comparison["agents"][n]["episodes"]]
+         for n in names],
+        dtype=float,
+    )
+
+
+def aggregate_config(
+    comparison: Mapping[str, Any], policy_names: list[str], reps: int = st.BOOTSTRAP_REPS, seed: int = 0
+) -> dict[str, Any]:
+    """The per-config estimates (see the module docstring) from one compare() result."""
+    row: dict[str, Any] = {"seeds": len(policy_names), "episodes": comparison["episodes"]}
+    success = _scores(comparison, policy_names, "success")
+    row["success"] = st.stratified_bootstrap_ci(success, "mean", reps, seed=seed).to_json()
+    row["per_seed"] = {"success": success.mean(axis=1).tolist()}
+    for key in ERROR_METRICS:
+        policy = _scores(comparison, policy_names, key)
+        reference = _scores(comparison, [ANALYTIC_AGENT], key)
+        row[key] = st.stratified_bootstrap_ci(policy, "iqm", reps, seed=seed).to_json()
+        row[f"analytic_{key}"] = float(st.iqm(reference))
+        short = key.split("_")[0]
+        if np.all(np.isfinite(reference)) and np.all(reference != 0):
+            delta = st.paired_percent_difference(policy, reference[0])
+            row[f"d_{short}_rms_pct"] = st.stratified_bootstrap_ci(delta, "iqm", reps, seed=seed).to_json()
+        else:
+            row[f"d_{short}_rms_pct"] = None  # a zero or missing controller error has no relative change
+        row[f"p_improve_{short}"] = st.probability_of_improvement_ci(
+            policy, reference, lower_is_better=True, reps=reps, seed=seed
+        ).to_json()
+        row["per_seed"][key] = policy.mean(axis=1).tolist()
+    return row
+
+
+def _cell(estimate: Mapping[str, float] | None, decimals: int, unit: str = "") -> str:
+    if estimate is None:
+        return "-"
+    value, low, high = estimate["value"], estimate["ci_low"], estimate["ci_high"]
+    sign = "+" if unit == "%" else ""
+    return f"{value:{sign}.{decimals}f} [{low:{sign}.{decimals}f}, {high:{sign}.{decimals}f}]{' ' + unit if unit else ''}"
+
+
+def format_sweep_table(result: Mapping[str, Any]) -> str:
+    header = [
+        "config", "seeds", "episodes", "success % (mean)", "pos RMS mm (IQM)", "att RMS deg (IQM)",
+        "dpos vs analytic (IQM)", "datt vs analytic (IQM)", "P(pos better)", "P(att better)",
+    ]
+    rows = [header]
+    for name, row in result["configs"].items():
+        rows.append(
+            [
+                name,
+                str(row["seeds"]),
+                str(row["episodes"]),
+                _cell(row["success"], 0),
+                _cell(row["pos_rms_mm"], 2),
+                _cell(row["att_rms_deg"], 3),
+                _cell(row["d_pos_rms_pct"], 1, "%"),
+                _cell(row["d_att_rms_pct"], 1, "%"),
+                _cell(row["p_improve_pos"], 2),
+                _cell(row["p_improve_att"], 2),
+            ]
+        )
+    widths = [max(len(r[i]) for r in rows) for i in range(len(header))]
+    lines = ["  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in rows]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    title = (
+        f"sweep {result['sweep']}: {result['episodes']} held-out episodes per seed (seeds {result['seed']}.."
+        f"{result['seed'] + result['episodes'] - 1}); value [95 % stratified-bootstrap CI over training seeds]"
+    )
+    return "\n".join([title, *lines])
+
+
+def evaluate_sweep(
+    folder: str | Path,
+    episodes: int = 20,
+    seed: int = 1000,
+    overrides: Mapping[str, Any] | None = None,
+    out: str | Path | None = None,
+    env_id: str | None = None,
+    max_episode_steps: int | None = None,
+    skip_seconds: float = 0.0,
+    best: bool = False,
+    plots: bool = True,
+    reps: int = st.BOOTSTRAP_REPS,
+    trust_pickle: bool = False,
+    reward: str = "run",
+    stream=sys.stdout,
+) -> dict[str, Any]:
+    """Evaluate every finished trial of the sweep in ``folder``; returns ``sweep_evaluation.json``'s content."""
+    from agents.config import load_config
+    from agents.evaluate import compare
+
+    folder = Path(folder)
+    index = read_index(folder)
+    out = Path(out) if out is not None else folder / "evaluation"
+    groups: dict[str, list[Path]] = {}
+    left_out: dict[str, str] = {}
+    for name, entry in index["trials"].items():
+        if not isinstance(entry, dict) or not isinstance(entry.get("config"), str):
+            raise ValueError(f"sweep folder {str(folder)!r}: sweep.json: trial {name!r} is corrupt")
+        if entry.get("status") != FINISHED:
+            left_out[name] = str(entry.get("status"))
+            continue
+        run_dir = folder / str(entry["run_dir"])
+        if folder.resolve() not in run_dir.resolve().parents:
+            raise ValueError(f"sweep folder {str(folder)!r}: trial {name!r}: run_dir {entry['run_dir']!r} is outside it")
+        groups.setdefault(entry["config"], []).append(run_dir)
+    if not groups:
+        raise ValueError(f"sweep folder {str(folder)!r} has no finished trial to evaluate (statuses: {left_out})")
+    result: dict[str, Any] = {
+        "sweep": str(folder),
+        "episodes": episodes,
+        "seed": seed,
+        "scenario_overrides": dict(overrides or {}),
+        "skip_seconds": skip_seconds,
+        "bootstrap_reps": reps,
+        "left_out": left_out,
+        "definitions": __doc__,
+        "configs": {},
+    }
+    for config_name, runs in groups.items():
+        config = load_config(folder / CONFIGS_DIR / f"{config_name}.yaml")
+        scenario = {k: v for k, v in config["env_overrides"].items() if k != "wrench_compensation"}
+        scenario.update(overrides or {})
+        print(f"[evaluate] {config_name}: {len(runs)} seeds x {episodes} episodes", file=stream, flush=True)
+        comparison = compare(
+            runs,
+            env_id=env_id or config["env_id"],
+            episodes=episodes,
+            seed=seed,
+            overrides=scenario,
+            max_episode_steps=max_episode_steps if max_episode_steps is not None else config["max_episode_steps"],
+            out=out / config_name,
+            best=best,
+            skip_seconds=skip_seconds,
+            plots=plots,
+            stream=stream,
+            trust_pickle=trust_pickle,
+            reward=reward,  # agents.evaluate's rule: one reward for every row of the config
+        )
+        by_run = {str(entry.get("run")): name for name, entry in comparison["agents"].items() if entry.get("run")}
+        names = [by_run[str(run)] for run in runs]
+        row = aggregate_config(comparison, names, reps=reps)
+        row["runs"] = [str(run.relative_to(folder)) for run in runs]
+        result["configs"][config_name] = row
+    table = format_sweep_table(result)
+    result["table"] = table
+    print(table, file=stream, flush=True)
+    if left_out:
+        print(f"left out (not finished): {left_out}", file=stream)
+    rf.atomic_write_json(out / OUTPUT_FILE, result)
+    print(f"wrote {out / OUTPUT_FILE}", file=stream)
+    return result
+
+
+__all__ = ["aggregate_config", "evaluate_sweep", "format_sweep_table"]
