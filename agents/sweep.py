@@ -354,13 +354,16 @@ def run_trial(spec: Mapping[str, Any]) -> dict[str, Any]:
 
 def _tune_trainable(config: dict[str, Any]) -> None:
     """Ray Tune's function trainable: the trial, its error reported as a result before Tune sees it."""
+    import ray
     from ray import tune
 
     spec = config["trial"]
+    context = ray.get_runtime_context()
+    where = {"node_id": context.get_node_id(), "pid": os.getpid()}  # which Ray node ran it (sweep.json)
     try:
-        metrics = run_trial(spec)
+        metrics = {**run_trial(spec), **where}
     except Exception as error:
-        tune.report({"status": FAILED, "error": f"{type(error).__name__}: {' '.join(str(error).split())}"})
+        tune.report({"status": FAILED, "error": f"{type(error).__name__}: {' '.join(str(error).split())}", **where})
         raise
     tune.report(metrics)
 
@@ -517,7 +520,7 @@ def run_sweep(
                     index.update(name, status=FAILED, error=result.get("error"))
                 else:
                     keep = ("num_timesteps", "run_status", "eval_mean_return_last", "eval_mean_return_best",
-                            "sessions", "wall_time_s", "resumed")
+                            "sessions", "wall_time_s", "resumed", "node_id", "pid")
                     index.update(
                         name, status=result.get("status", RUNNING), metrics={k: result[k] for k in keep if k in result}
                     )

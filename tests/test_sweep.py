@@ -7,7 +7,6 @@ epoch). Every ``run_sweep`` starts its own Ray and shuts it down when it returns
 from __future__ import annotations
 
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -113,7 +112,8 @@ def test_bad_sweep_files_name_the_key(tmp_path, changes, message):
 def test_cli_error_is_one_line_exit_2(tmp_path):
     path = write_sweep(tmp_path, seedz=[1])
     process = subprocess.run(
-        [sys.executable, "-m", "agents.sweep", str(path)], cwd=ROOT, capture_output=True, text=True, timeout=120
+        [sys.executable, "-m", "agents.sweep", str(path)], check=False, cwd=ROOT, capture_output=True, text=True,
+        timeout=120,
     )
     assert process.returncode == 2
     lines = process.stderr.strip().splitlines()
