@@ -552,6 +552,10 @@ def run_sweep(
             param_space={"trial": tune.grid_search(specs)},
             tune_config=tune.TuneConfig(
                 max_concurrent_trials=sweep.max_concurrent,
+                # a worker runs its next trial in the same process: the imports (torch, SB3, MuJoCo) and the
+                # compiled kernels are paid once per worker, not per trial (train() is re-entrant: the tests
+                # run it many times in one process)
+                reuse_actors=True,
                 trial_name_creator=lambda t: t.config["trial"]["name"].replace("/", "-"),
                 trial_dirname_creator=lambda t: t.config["trial"]["name"].replace("/", "-"),
             ),
