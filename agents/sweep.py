@@ -93,6 +93,7 @@ SWEEP_KEYS = ("seed", "total_timesteps")  # set per trial by the sweep, not by a
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.=+-]{0,99}")
 MAX_TRIALS = 10_000  # a grid larger than this is a typo, not a sweep
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as train.py
+MAX_ERROR_CHARS = 2000  # of an error message in sweep.json: its gist, not a whole trace
 # trial statuses in sweep.json
 PENDING, RUNNING, FINISHED, FAILED, INTERRUPTED = "pending", "running", "finished", "failed", "interrupted"
 
@@ -363,7 +364,8 @@ def _tune_trainable(config: dict[str, Any]) -> None:
     try:
         metrics = {**run_trial(spec), **where}
     except Exception as error:
-        tune.report({"status": FAILED, "error": f"{type(error).__name__}: {' '.join(str(error).split())}", **where})
+        message = f"{type(error).__name__}: {' '.join(str(error).split())}"[:MAX_ERROR_CHARS]
+        tune.report({"status": FAILED, "error": message, **where})
         raise
     tune.report(metrics)
 
@@ -431,6 +433,16 @@ def read_index(folder: str | os.PathLike) -> dict[str, Any]:
     if not isinstance(data, dict) or data.get("format") != SWEEP_FORMAT or not isinstance(data.get("trials"), dict):
         raise ValueError(f"{where}: {SWEEP_FILE} is not a sweep index of format {SWEEP_FORMAT}")
     return data
+
+
+def _worker_error(trial) -> str:
+    """The error of a trial that could not report it (its worker died): the last line of Ray's trace."""
+    text = None
+    with contextlib.suppress(Exception):  # Ray's error file may be missing; the sweep must still be recorded
+        text = Path(trial.error_file).read_text() if trial.error_file else trial.get_error()
+    lines = [line.strip() for line in str(text or "").splitlines() if line.strip()]
+    where = f" (Ray's trace: {trial.error_file})" if getattr(trial, "error_file", None) else ""
+    return (lines[-1][:MAX_ERROR_CHARS] if lines else "the trial's Ray worker failed") + where
 
 
 def _now() -> str:
@@ -528,7 +540,7 @@ def run_sweep(
             def on_trial_error(self, iteration, trials, trial, **info):
                 name = trial.config["trial"]["name"]
                 entry = index.data["trials"][name]
-                error = entry.get("error") or " ".join(str(trial.error_msg or "error (see the Ray log)").split())[:2000]
+                error = entry.get("error") or _worker_error(trial)
                 index.update(name, status=FAILED, error=error, ended=_now())
 
             def on_trial_complete(self, iteration, trials, trial, **info):
@@ -575,12 +587,13 @@ def run_sweep(
         # the run folders are the truth: a trial the driver did not hear finish is whatever its folder says
         for trial in todo:
             entry = index.data["trials"][trial.name]
-            if entry["status"] in (FINISHED, FAILED):
+            if entry["status"] == FINISHED:
                 continue
-            interrupted = True
-            with contextlib.suppress(ValueError):
-                entry["metrics"] = run_metrics(trial.run_dir)
-            entry["status"] = INTERRUPTED
+            if entry["status"] != FAILED:
+                interrupted = True
+                entry["status"] = INTERRUPTED
+            with contextlib.suppress(ValueError):  # no run folder: the trial failed before creating it
+                entry["metrics"] = {**(entry.get("metrics") or {}), **run_metrics(trial.run_dir)}
         index.write()
         if started:
             ray.shutdown()

@@ -7,6 +7,7 @@ epoch). Every ``run_sweep`` starts its own Ray and shuts it down when it returns
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -62,6 +63,27 @@ def write_sweep(folder: Path, **changes) -> Path:
 
 def manifest(run_dir: Path) -> dict:
     return json.loads((run_dir / rf.MANIFEST_FILE).read_text())
+
+
+def start_sweep(path: Path) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "agents.sweep", str(path)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+        text=True,
+    )
+
+
+@pytest.fixture
+def processes():
+    """Sweep processes a test starts; stopped (SIGINT, then SIGKILL) if the test ends before they do."""
+    started: list[subprocess.Popen] = []
+    yield started
+    for process in started:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+            try:
+                process.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                process.kill()
 
 
 # ------------------------------------------------------------------ the sweep file
@@ -207,13 +229,11 @@ def test_sweep_failure_resume_and_evaluation(tmp_path):
 
 
 @pytest.mark.slow
-def test_ctrl_c_stops_the_sweep_and_the_rerun_continues(tmp_path):
+def test_ctrl_c_stops_the_sweep_and_the_rerun_continues(tmp_path, processes):
     path = write_sweep(tmp_path, total_timesteps=50_000, configs={"base": {}})
     output = tmp_path / "sweep"
-    process = subprocess.Popen(
-        [sys.executable, "-m", "agents.sweep", str(path)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-        text=True,
-    )
+    process = start_sweep(path)
+    processes.append(process)
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and not all(
         (output / f"runs/base/seed_{s}" / rf.POLICY_FILE).is_file() for s in (0, 1)
@@ -237,3 +257,26 @@ def test_ctrl_c_stops_the_sweep_and_the_rerun_continues(tmp_path):
     for seed in (0, 1):
         sessions = manifest(output / f"runs/base/seed_{seed}")["sessions"]
         assert sessions[-1]["start_timesteps"] == steps[seed] and len(sessions) == 2
+
+
+@pytest.mark.slow
+def test_a_killed_worker_fails_its_trial_only_and_the_rerun_resumes_it(tmp_path, processes):
+    path = write_sweep(tmp_path, total_timesteps=6144, configs={"base": {}})
+    output = tmp_path / "sweep"
+    victim = output / "runs/base/seed_0"
+    process = start_sweep(path)
+    processes.append(process)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and not (victim / rf.POLICY_FILE).is_file():
+        time.sleep(0.5)
+    os.kill(int((victim / rf.LOCK_FILE).read_text()), signal.SIGKILL)  # the trial's Ray worker holds the lock
+    log, _ = process.communicate(timeout=240)
+    assert process.returncode == 1, log[-3000:]
+    index = json.loads((output / sw.SWEEP_FILE).read_text())
+    assert index["trials"]["base/seed_0"]["status"] == "failed" and "died" in index["trials"]["base/seed_0"]["error"]
+    assert index["trials"]["base/seed_1"]["status"] == "finished"
+    steps = manifest(victim)["num_timesteps"]
+    result = sw.run_sweep(path)
+    assert result.statuses == {"base/seed_0": "finished", "base/seed_1": "finished"}
+    sessions = manifest(victim)["sessions"]
+    assert [s["status"] for s in sessions] == ["killed", "finished"] and sessions[1]["start_timesteps"] == steps
