@@ -61,6 +61,7 @@ import itertools
 import json
 import os
 import re
+import socket
 import sys
 import time
 from collections.abc import Mapping, Sequence
@@ -467,6 +468,23 @@ class SweepResult:
         return 1 if any(status != FINISHED for status in self.statuses.values()) else 0
 
 
+CONNECT_TIMEOUT_S = 10.0  # a head node answers at once; Ray itself would retry for minutes
+
+
+def check_reachable(address: str) -> None:
+    """ValueError unless ``host:port`` accepts a connection (``auto`` and ``ray://`` are left to Ray)."""
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit() or address.startswith("ray://"):
+        return
+    try:
+        socket.create_connection((host or "127.0.0.1", int(port)), timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as error:
+        raise ValueError(
+            f"address: no Ray head node answers at {address!r} ({error.strerror or error}); start one with "
+            f"'ray start --head --port {port}'"
+        ) from None
+
+
 def _init_ray(address: str | None) -> bool:
     """Connect to ``address`` (or RAY_ADDRESS), else start an embedded Ray; whether this call started it."""
     import ray
@@ -496,9 +514,11 @@ def run_sweep(
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep, output)
     states = {trial.name: trial_state(trial, sweep.resolved[trial.config]) for trial in sweep.trials}
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    if address:
+        check_reachable(address)  # before the sweep folder changes
     for name, config in sweep.resolved.items():
         rf.atomic_write(sweep.output / CONFIGS_DIR / f"{name}.yaml", dump_config(config))
-    address = address or os.environ.get("RAY_ADDRESS") or None
     index = SweepIndex(sweep, address)
     todo = []
     for trial in sweep.trials:

@@ -142,6 +142,14 @@ def test_cli_error_is_one_line_exit_2(tmp_path):
     assert len(lines) == 1 and lines[0].startswith("python -m agents.sweep: error:") and "seedz" in lines[0]
 
 
+def test_an_address_without_a_head_node_is_one_line_exit_2(tmp_path, capsys):
+    path = write_sweep(tmp_path)
+    assert sw.main([str(path), "--address", "127.0.0.1:1"]) == 2  # port 1: nothing listens
+    error = capsys.readouterr().err.strip().splitlines()
+    assert len(error) == 1 and "no Ray head node answers at '127.0.0.1:1'" in error[0]
+    assert not (tmp_path / "sweep").exists()  # nothing written
+
+
 # ------------------------------------------------------------------ on Ray
 def test_sweep_failure_resume_and_evaluation(tmp_path):
     import ray
