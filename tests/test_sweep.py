@@ -19,8 +19,8 @@ import yaml
 
 from agents import run_folder as rf
 from agents import sweep as sw
-from agents.config import CONFIG_DIR
 from agents.training import train
+from tests.conftest import write_training_config
 
 pytest.importorskip("ray")
 
@@ -39,11 +39,7 @@ SMALL = {
 
 
 def write_base(folder: Path) -> Path:
-    raw = yaml.safe_load((CONFIG_DIR / "ppo_residual_hover.yaml").read_text())
-    raw.update(SMALL)
-    path = folder / "ppo_tiny.yaml"
-    path.write_text(yaml.safe_dump(raw, sort_keys=False))
-    return path
+    return write_training_config(folder, "ppo_tiny", SMALL)
 
 
 def write_sweep(folder: Path, **changes) -> Path:
