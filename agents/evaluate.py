@@ -620,26 +620,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _main_sweep(parser, args)
     out = (args.out or timestamped("comparison")).resolve()
     try:
-        compare(
-            args.runs,
-            env_id=args.env,
-            episodes=args.episodes,
-            seed=args.seed,
-            overrides=dict(args.override),
-            max_episode_steps=args.max_episode_steps,
-            out=out,
-            full_baseline=args.full_baseline,
-            best=args.best,
-            skip_seconds=args.skip,
-            plots=not args.no_plots,
-            trust_pickle=args.trust_pickle,
-            reward=args.reward,
-        )
+        compare(args.runs, out=out, full_baseline=args.full_baseline, **_episode_options(args))
     except ValueError as error:  # RunFolderError, IncompatibleRunError, bad overrides: message, no traceback
         return fail(parser.prog, str(error))
     except OSError as error:  # the output folder cannot be written
         return fail(parser.prog, f"{error.filename or out}: {error.strerror or error}")
     return 0
+
+
+def _episode_options(args: argparse.Namespace) -> dict:
+    """The options that a comparison and a sweep evaluation take alike from the command line."""
+    return {
+        "env_id": args.env,
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "overrides": dict(args.override),
+        "max_episode_steps": args.max_episode_steps,
+        "skip_seconds": args.skip,
+        "best": args.best,
+        "plots": not args.no_plots,
+        "trust_pickle": args.trust_pickle,
+        "reward": args.reward,
+    }
 
 
 def _main_sweep(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
@@ -649,20 +651,7 @@ def _main_sweep(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
     if args.runs or args.full_baseline:
         return fail(parser.prog, "--sweep DIR evaluates the sweep's trials; do not pass --runs or --full-baseline")
     try:
-        evaluate_sweep(
-            args.sweep,
-            episodes=args.episodes,
-            seed=args.seed,
-            overrides=dict(args.override),
-            out=args.out,
-            env_id=args.env,
-            max_episode_steps=args.max_episode_steps,
-            skip_seconds=args.skip,
-            best=args.best,
-            plots=not args.no_plots,
-            trust_pickle=args.trust_pickle,
-            reward=args.reward,
-        )
+        evaluate_sweep(args.sweep, out=args.out, **_episode_options(args))
     except ValueError as error:  # sweep.json, run folders, overrides
         return fail(parser.prog, str(error))
     except OSError as error:
