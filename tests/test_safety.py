@@ -552,6 +552,13 @@ def test_bad_run_folders_and_configs_give_one_line(tiny_run, tmp_path, capsys):
         ("agents.training", ["--n-envs", "0"], "--n-envs: 0 is outside"),
         ("agents.training", ["--total-timesteps", "x"], "'x' is not an integer"),
         ("agents.training", ["--resume", "/nonexistent"], "does not exist"),
+        ("odquad_gym.envs.record", ["--seconds", "-1"], "--seconds: -1.0 is outside"),
+        ("odquad_gym.envs.record", ["--env", "CartPole-v1"], "is not an ODQuad id"),
+        ("odquad_gym.envs.record", ["--out", "x.avi"], "expected a file ending in one of"),
+        ("odquad_gym.scenarios.envelope", ["--out", "x", "--tilts", "a"], "comma-separated degrees"),
+        ("odquad_gym.scenarios.faults", ["--out", "x", "--controller", "novalue"], "expected KEY=VALUE"),
+        ("odquad_gym.analysis.saturation", ["--seeds", "5:1"], "at least one non-negative seed"),
+        ("odquad_gym.analysis.linearize", ["--settle", "0"], "outside [0.1, 60]"),
     ],
 )
 def test_every_cli_refuses_bad_arguments_in_one_line(module, argv, match, capsys):

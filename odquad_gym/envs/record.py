@@ -25,17 +25,18 @@ default when no display is present). The default output goes under the output ro
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
 import odquad_gym  # noqa: F401  (registers the envs, sets MUJOCO_GL before mujoco loads)
+from odquad_gym import cli
 from odquad_gym.outputs import timestamped
 
 FORMATS = (".mp4", ".gif")
 # frames kept per policy step by default: MP4 plays any rate; GIF delays are multiples of 10 ms (20 ms = 50 Hz
 # is one, but browsers slow GIF delays under 20 ms down and the file is twice the size: one frame in 2)
 DEFAULT_EVERY = {".mp4": 1, ".gif": 2}
+MAX_SECONDS = 3600.0  # s, longest recording
 # H.264 in yuv420p needs even frame sizes; imageio-ffmpeg would otherwise rescale to multiples of 16
 MP4_MACRO_BLOCK = 2
 MP4_QUALITY = 7  # imageio-ffmpeg's 0..10 scale: 7 keeps the drone's edges sharp at ~1/10 of the GIF's size
@@ -167,29 +168,37 @@ def snapshot(env_id: str, out: Path, times: list[float], labels: list[str] | Non
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="ODQuad-GraspTransport-v0", help="registered env id")
-    parser.add_argument("--out", type=Path, default=None,
+    parser.add_argument("--out", type=cli.output_file, default=None,
                         help="file to write, .mp4 or .gif (default: runs/episode-<time>.mp4 under the output root)")
-    parser.add_argument("--seconds", type=float, default=5.0, help="simulated seconds to record")
-    parser.add_argument("--seed", type=int, default=0, help="reset seed")
-    parser.add_argument("--every", type=int, default=None,
+    parser.add_argument("--seconds", type=cli.float_in(0.0, MAX_SECONDS, low_open=True), default=5.0,
+                        help="simulated seconds to record")
+    parser.add_argument("--seed", type=cli.int_in(0), default=0, help="reset seed")
+    parser.add_argument("--every", type=cli.int_in(1), default=None,
                         help="keep one frame every N policy steps (default 1 for MP4, 2 for GIF)")
-    parser.add_argument("--width", type=int, default=480, help="image width, px")
-    parser.add_argument("--height", type=int, default=360, help="image height, px")
+    parser.add_argument("--width", type=cli.int_in(16, 1280), default=480, help="image width, px")
+    parser.add_argument("--height", type=cli.int_in(16, 960), default=360, help="image height, px")
     parser.add_argument("--no-progress-bar", action="store_true")
     parser.add_argument("--at", type=float, nargs="+", default=None, metavar="T",
                         help="write stills at these times (s) to a PNG instead of a video")
     parser.add_argument("--labels", nargs="+", default=None, help="titles of the --at stills")
     args = parser.parse_args(argv)
-    if args.at is not None:
-        out = (args.out or timestamped("stills", ".png")).resolve()
-        snapshot(args.env, out, args.at, args.labels, args.seed, args.width, args.height)
-        print(f"wrote {out}")
-        return
-    out = (args.out or timestamped("episode", ".mp4")).resolve()
-    count = record(args.env, out, args.seconds, args.seed, args.every, args.width, args.height,
-                   progress_bar=not args.no_progress_bar)
+    import gymnasium as gym
+
+    if args.env not in gym.registry or not args.env.startswith("ODQuad-"):
+        parser.error(f"--env: {args.env[:40]!r} is not an ODQuad id; one of {sorted(k for k in gym.registry if k.startswith('ODQuad-'))}")
+    try:
+        if args.at is not None:
+            out = (args.out or timestamped("stills", ".png")).resolve()
+            snapshot(args.env, out, args.at, args.labels, args.seed, args.width, args.height)
+            print(f"wrote {out}")
+            return
+        out = (args.out or timestamped("episode", ".mp4")).resolve()
+        count = record(args.env, out, args.seconds, args.seed, args.every, args.width, args.height,
+                       progress_bar=not args.no_progress_bar)
+    except ValueError as error:  # a bad suffix, size or time: one line
+        parser.error(str(error))
     print(f"wrote {out} ({count} frames)")
 
 
