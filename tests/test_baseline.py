@@ -10,6 +10,7 @@ import pytest
 import odquad_gym
 from odquad_gym.analysis import linearize, saturation
 from odquad_gym.scenarios import envelope
+from odquad_gym.scenarios.common import zero_residual_infos
 
 # ODQuad-Hover-v0 seeds that the paper's per-rotor clip lost (attitude_error / collision
 # within 1.5 s of a hover) before the prioritized allocation
@@ -19,15 +20,7 @@ CLIP = saturation.ALLOCATIONS["clip"]
 
 def zero_residual_outcomes(env_id: str, seeds: list[int], **overrides) -> list[str]:
     env = gym.make(env_id, **overrides)
-    zero = np.zeros(6, np.float32)
-    reasons = []
-    for seed in seeds:
-        env.reset(seed=seed)
-        while True:
-            _, _, terminated, truncated, info = env.step(zero)
-            if terminated or truncated:
-                break
-        reasons.append(info["termination_reason"] if terminated else "")
+    reasons = [list(zero_residual_infos(env, seed))[-1]["termination_reason"] for seed in seeds]
     env.close()
     return reasons
 

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from odquad_gym import cli
+from odquad_gym.scenarios.common import zero_residual_infos
 
 ACTUATORS = ("rotor 1", "rotor 2", "rotor 3", "rotor 4", "servo alpha", "servo beta")
 ALLOCATIONS = {
@@ -37,22 +38,17 @@ def fly(env_id: str, seeds: list[int], controller: dict, window_s: float, overri
 
     env = gym.make(env_id, controller=controller, **(overrides or {}))
     period = env.unwrapped.dt
-    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
     episodes = []
     for seed in seeds:
-        env.reset(seed=seed)
         shares = []
-        while True:
-            _, _, terminated, truncated, info = env.step(zero)
+        for info in zero_residual_infos(env, seed):
             shares.append(info["baseline_saturation"])
-            if terminated or truncated:
-                break
         shares = np.array(shares)
         first = np.argwhere(shares > 0.0)
         window = shares[-max(round(window_s / period), 1):]
         episodes.append({
             "seed": seed,
-            "termination_reason": info["termination_reason"] if terminated else "",
+            "termination_reason": info["termination_reason"],
             "time_s": float(info["time"]),
             "saturated_share": shares.mean(axis=0).tolist(),
             "saturated_share_last_window": window.mean(axis=0).tolist(),

@@ -68,8 +68,7 @@ S_WARNINGS = S_GRASP_TOLERANCE + 1  # MuJoCo warning count after the last checke
 S_PREVIOUS_POSE = S_WARNINGS + 1  # last reported pose, for sensor dropout (6)
 S_HAVE_POSE = S_PREVIOUS_POSE + 6
 S_WRENCH_SUM = S_HAVE_POSE + 1  # sum of h_C estimates since the period began (6)
-S_DEMAND = S_WRENCH_SUM + 6  # rotor thrusts N^-1 [f_z; mu2] before saturation, last step (4)
-S_SATURATION_SUM = S_DEMAND + 4  # control steps since the period began with each actuator's demand beyond its limits (6)
+S_SATURATION_SUM = S_WRENCH_SUM + 6  # control steps since the period began with each actuator's demand beyond its limits (6)
 STATE_SIZE = S_SATURATION_SUM + 6
 
 # --------------------------------------------------------- constant layout
@@ -401,7 +400,6 @@ def control(reference, policy_input, mode, params, constants, state, work, scrat
         acc = 0.0
         for j in range(4):
             acc += inverse[4 * i + j] * wrench_rotor[j]
-        state[S_DEMAND + i] = acc
         baseline[i] = acc
         inside = 0.0 <= acc <= max_thrust
         feasible = feasible and inside

@@ -105,6 +105,27 @@ def print_summary(metrics: dict) -> None:
         print(f"{key:>32}: None on {count} seed(s) (not reached, or never settled)")
 
 
+def zero_residual_infos(env, seed: int):
+    """Each step's ``info`` of one episode of the analytic controller (zero residual), reset
+    with ``seed``. The last info's ``termination_reason`` is "" when the episode ran to its end."""
+    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+    env.reset(seed=seed)
+    while True:
+        _, _, terminated, truncated, info = env.step(zero)
+        yield info
+        if terminated or truncated:
+            return
+
+
+def error_sizes(info: dict) -> tuple[float, float, float]:
+    """A step's true errors: |p_d - p| (m), the largest attitude error (deg), the largest joint error (deg)."""
+    return (
+        float(np.linalg.norm(info["pos_error"])),
+        float(np.degrees(np.abs(info["att_error"]).max())),
+        float(np.degrees(np.abs(info["joint_error"]).max())),
+    )
+
+
 def write_metrics(out: Path, metrics: dict) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     path = out / "metrics.json"

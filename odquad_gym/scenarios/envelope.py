@@ -25,7 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from odquad_gym import cli
-from odquad_gym.scenarios.common import add_controller_option, merged_overrides, positive_int
+from odquad_gym.scenarios.common import (
+    add_controller_option,
+    error_sizes,
+    merged_overrides,
+    positive_int,
+    zero_residual_infos,
+)
 
 ENV_ID = "ODQuad-Hover-v0"
 HOVER_POSITION = (0.0, 0.0, 1.2)  # m: mid-height of the hover task's box, far from the ground
@@ -43,19 +49,13 @@ def fly_cell(cell: tuple[float, float, float], seeds: list[int], overrides: dict
     roll, pitch, yaw = cell
     trajectory = Hover(HOVER_POSITION, np.radians([roll, pitch, yaw]))
     env = gym.make(ENV_ID, trajectory=trajectory, initial_offset_sampling="extreme", **overrides)
-    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
-    reasons, worst_pos, worst_att, worst_joint = [], 0.0, 0.0, 0.0
+    reasons, worst = [], np.zeros(3)  # position (m), attitude, joint (deg)
     for seed in seeds:
-        env.reset(seed=seed)
-        while True:
-            _, _, terminated, truncated, info = env.step(zero)
-            worst_pos = max(worst_pos, float(np.linalg.norm(info["pos_error"])))
-            worst_att = max(worst_att, float(np.degrees(np.abs(info["att_error"]).max())))
-            worst_joint = max(worst_joint, float(np.degrees(np.abs(info["joint_error"]).max())))
-            if terminated or truncated:
-                break
-        reasons.append(info["termination_reason"] if terminated else "")
+        for info in zero_residual_infos(env, seed):
+            worst = np.maximum(worst, error_sizes(info))
+        reasons.append(info["termination_reason"])
     env.close()
+    worst_pos, worst_att, worst_joint = worst.tolist()
     return {
         "roll_deg": roll, "pitch_deg": pitch, "yaw_deg": yaw,
         "successes": reasons.count(""), "episodes": len(seeds),

@@ -19,7 +19,13 @@ import sys
 import numpy as np
 
 from odquad_gym import cli
-from odquad_gym.scenarios.common import add_controller_option, merged_overrides, positive_int
+from odquad_gym.scenarios.common import (
+    add_controller_option,
+    error_sizes,
+    merged_overrides,
+    positive_int,
+    zero_residual_infos,
+)
 
 ONSET_S = 2.0  # s: hover and track faults start once the initial transient is over
 CARRY_ONSET_S = 18.0  # s: grasp-transport faults start in the loaded hover, after the lift
@@ -67,23 +73,18 @@ def fly_case(env_id: str, overrides: dict, seeds: list[int], onset_s: float) -> 
     import odquad_gym  # noqa: F401 - registers the ids
 
     env = gym.make(env_id, **overrides)
-    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
     out = []
     for seed in seeds:
-        env.reset(seed=seed)
-        worst_pos = worst_att = 0.0
-        while True:
-            _, _, terminated, truncated, info = env.step(zero)
+        worst = np.zeros(3)  # position (m), attitude, joint (deg)
+        for info in zero_residual_infos(env, seed):
             if info["time"] >= onset_s:
-                worst_pos = max(worst_pos, float(np.linalg.norm(info["pos_error"])))
-                worst_att = max(worst_att, float(np.degrees(np.abs(info["att_error"]).max())))
-            if terminated or truncated:
-                break
+                worst = np.maximum(worst, error_sizes(info))
+        worst_pos, worst_att = worst[0], worst[1]
         out.append({
-            "seed": seed, "survived": not terminated,
-            "termination_reason": info["termination_reason"] if terminated else "",
+            "seed": seed, "survived": not info["termination_reason"],
+            "termination_reason": info["termination_reason"],
             "end_s": float(info["time"]),
-            "worst_pos_error_mm": 1e3 * worst_pos, "worst_att_error_deg": worst_att,
+            "worst_pos_error_mm": float(1e3 * worst_pos), "worst_att_error_deg": float(worst_att),
         })
     env.close()
     return out
