@@ -101,10 +101,7 @@ def control_step_us(repeats: int) -> dict[str, float]:
     loop = _grasp_loop()
     loop.run(200)
     references = loop._references(1)
-    args = (
-        references[0], np.zeros(6), kernels.MODE_BASELINE, loop.packed_params, loop.constants, loop.state,
-        loop._work, loop._scratch, np.zeros(6), loop._actuator_index,
-    )  # fmt: skip
+    args = (references[0], np.zeros(6), kernels.MODE_BASELINE, loop.buffers, np.zeros(loop.plant.model.nu))
     fast = 1e6 * _median_per_call(lambda: kernels.control(*args), 2000, repeats)
     measure_args = (loop._qpos, loop._qvel, np.zeros(kernels.NOISE_WIDTH), loop.constants, loop.state)
     measure = 1e6 * _median_per_call(lambda: kernels.measure(*measure_args), 2000, repeats)

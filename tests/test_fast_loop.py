@@ -24,17 +24,20 @@ def approach(t: float):
     return GRASP_TRAJECTORY(t + GRASP_START)
 
 
-def pair(trajectory=approach, seed=7, controller_config=None, grasp=True, noise=None):
-    """(reference, fast) loops built from the same parts and seed, both reset."""
+def pair(trajectory=approach, seed=7, controller_config=None, grasp=True, noise=None, plant_change=None, **build):
+    """(reference, fast) loops built from the same parts and seed, both reset; ``plant_change(plant)``
+    is applied to both plants after the reset (a fault)."""
     loops = [
         build_loop(
             trajectory, seed, scene=SCENE, fast=fast, controller_config=controller_config, noise=noise,
-            grasp_rule=GraspRule(earliest=0.0) if grasp else None,
+            grasp_rule=GraspRule(earliest=0.0) if grasp else None, **build,
         )
         for fast in (False, True)
     ]
     for loop in loops:
         loop.reset()
+        if plant_change is not None:
+            plant_change(loop.plant)
     return loops
 
 
@@ -80,14 +83,52 @@ def test_fast_loop_equals_the_reference_with_a_full_command():
     assert_same(reference, fast)
 
 
-def test_fast_loop_equals_the_reference_with_coriolis_terms():
+def _coriolis_config():
     config = ControllerConfig.default()
-    observer = replace(config.observer, coriolis=True)
-    config = config.replace(coriolis=True, observer=observer)
-    # one harmonic moving all six coordinates, so C(q, qd) qd is not negligible
-    moving = SumOfSines((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), [[0.2, 0.1, 0.05, 0.05, 0.05, 0.3]], [0.5])
-    reference, fast = pair(moving, controller_config=config, grasp=False)
-    run_both([reference, fast], periods=25)
+    return config.replace(coriolis=True, observer=replace(config.observer, coriolis=True))
+
+
+# one harmonic moving all six coordinates, so C(q, qd) qd and the integrals are not negligible
+MOVING = SumOfSines((0.0, 0.0, 1.0), (0.0, 0.0, 0.0), [[0.2, 0.1, 0.05, 0.05, 0.05, 0.3]], [0.5])
+
+# integral bounds the moving reference reaches within a second, so that the clip acts
+TIGHT_INTEGRALS = ControllerConfig.default().replace(
+    integral_limit_position=0.002, integral_limit_attitude=0.0005, integral_limit_joints=0.0005
+)
+
+# every switch of the loop and every fault, each against the reference through a grasp or a
+# moving reference: name -> keyword arguments of pair()
+SWITCHES = {
+    "nominal": {},
+    "compensation_off": {"compensation": False},
+    "anti_windup_clipping": {"controller_config": TIGHT_INTEGRALS, "trajectory": MOVING, "grasp": False},
+    "anti_windup_off": {"controller_config": TIGHT_INTEGRALS.replace(anti_windup=False), "trajectory": MOVING,
+                        "grasp": False},
+    "motor_lag_off": {"motor_lag": False},
+    "coriolis_on": {"controller_config": _coriolis_config(), "trajectory": MOVING, "grasp": False},
+    "rotor_fault": {"plant_change": lambda plant: plant.set_rotor_efficiency(2, 0.7)},
+    "servo_stuck": {"plant_change": lambda plant: plant.lock_joint(1)},
+    "servo_weak": {"plant_change": lambda plant: plant.set_servo_strength(0, 0.4)},
+    "sensor_faults": {"noise": SensorNoise(dropout_probability=0.3, outlier_probability=0.05, outlier_magnitude=0.05),
+                      "grasp": False},
+}
+
+
+def test_the_anti_windup_cases_exercise_the_clip():
+    """Under TIGHT_INTEGRALS the switch changes the flight, so both of its cases above test something."""
+    flights = [pair(**SWITCHES[case])[1] for case in ("anti_windup_clipping", "anti_windup_off")]
+    for loop in flights:
+        loop.run(500)
+    assert np.abs(flights[0].plant.data.qpos - flights[1].plant.data.qpos).max() > 1e-6
+
+
+@pytest.mark.parametrize("switch", sorted(SWITCHES))
+def test_fast_loop_equals_the_reference_for_every_switch(switch):
+    reference, fast = pair(**SWITCHES[switch])
+    for ref_period, fast_period in run_both([reference, fast], periods=25):
+        assert np.abs(fast_period.applied_mean - ref_period.applied_mean).max() <= 1e-9
+        assert np.array_equal(fast_period.saturation, ref_period.saturation)
+    assert fast.grasp_time == reference.grasp_time
     assert_same(reference, fast)
 
 
@@ -108,13 +149,6 @@ def test_fast_loop_survives_pickling():
     assert isinstance(copy, FastClosedLoop)
     assert np.array_equal(copy.plant.data.qpos, fast.plant.data.qpos)
     assert np.array_equal(copy.measurement.q, fast.measurement.q)
-
-
-def test_fast_loop_equals_the_reference_with_sensor_dropout_and_outliers():
-    noise = SensorNoise(dropout_probability=0.3, outlier_probability=0.05, outlier_magnitude=0.05)
-    reference, fast = pair(grasp=False, noise=noise)
-    run_both([reference, fast], periods=10)
-    assert_same(reference, fast)
 
 
 def test_fast_loop_equals_the_reference_after_a_noise_change():

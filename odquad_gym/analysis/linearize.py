@@ -42,17 +42,17 @@ COORDINATES = ("x", "y", "z", "roll", "pitch", "yaw", "alpha", "beta")
 # the loop's dynamic registers: (name, offset, size); the rest of its state vector is
 # output (diagnostics, sums) or constant over a period
 LOOP_REGISTERS = (
-    ("measured q", kernels.S_Q, 8),
-    ("measured qd", kernels.S_QD, 8),
-    ("PID integral", kernels.S_INTEGRAL, 8),
-    ("joint-reference filter", kernels.S_FILTER, 6),
-    ("rotor-lag estimate", kernels.S_ROTOR, 4),
-    ("observer residual", kernels.S_RESIDUAL, 8),
-    ("compensation J_C^T h_C", kernels.S_GENERALIZED, 8),
-    ("observer momentum", kernels.S_MOMENTUM, 8),
-    ("observer model rate", kernels.S_MODEL_RATE, 8),
-    ("encoder last sample", kernels.S_PREVIOUS_JOINTS, 2),
-    ("encoder rate filter", kernels.S_JOINT_RATE, 2),
+    ("measured q", kernels.S.Q, 8),
+    ("measured qd", kernels.S.QD, 8),
+    ("PID integral", kernels.S.INTEGRAL, 8),
+    ("joint-reference filter", kernels.S.FILTER, 6),
+    ("rotor-lag estimate", kernels.S.ROTOR, 4),
+    ("observer residual", kernels.S.RESIDUAL, 8),
+    ("compensation J_C^T h_C", kernels.S.GENERALIZED, 8),
+    ("observer momentum", kernels.S.MOMENTUM, 8),
+    ("observer model rate", kernels.S.MODEL_RATE, 8),
+    ("encoder last sample", kernels.S.PREVIOUS_JOINTS, 2),
+    ("encoder rate filter", kernels.S.JOINT_RATE, 2),
 )
 RELATIVE_STEP = 1e-6  # central-difference step per unit of the state's scale
 SETTLE_TOLERANCE = 1e-7  # largest state change over the last settling step that counts as trim
@@ -170,7 +170,7 @@ class LinearizedLoop:
             plus[i] += h
             minus[i] -= h
             jac[:, i] = (self.step(plus) - self.step(minus)) / (2.0 * h)
-        saturation = self.loop.state[kernels.S_SATURATION_SUM : kernels.S_SATURATION_SUM + 6].copy()
+        saturation = self.loop.state[kernels.S.SATURATION_SUM : kernels.S.SATURATION_SUM + 6].copy()
         return jac, saturation
 
 
@@ -222,7 +222,7 @@ def analyse(trim: TrimPoint, settle_s: float) -> dict:
         "spectral_radius": found[0]["modulus"],
         "stable": found[0]["modulus"] < 1.0,
         "saturated": saturated,
-        "thrusts_at_trim_N": system.loop.state[kernels.S_BASELINE : kernels.S_BASELINE + 4].tolist(),
+        "thrusts_at_trim_N": system.loop.state[kernels.S.BASELINE : kernels.S.BASELINE + 4].tolist(),
         "slowest_modes": found[:3],
         "least_damped_modes": least_damped(found),
     }

@@ -19,7 +19,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from odquad_gym.closed_loop import ClosedLoop, PeriodSummary, StepRecord, rotor_lag_estimate
+from odquad_gym.closed_loop import ClosedLoop, PeriodSummary, StepRecord
 from odquad_gym.control import ControllerConfig, MomentumObserver, TwoLoopController
 from odquad_gym.fast import loop_kernels as kernels
 from odquad_gym.fast.model_kernels import FastODQuadModel, make_work, pack_params
@@ -34,47 +34,7 @@ REFERENCE_CHUNK = 1000  # control steps of reference sampled at once (1 s)
 
 def loop_constants(plant: ODQuadPlant, controller: TwoLoopController, observer: MomentumObserver, sensor: SensorModel) -> np.ndarray:
     """The constant vector of :mod:`loop_kernels` from the reference parts' configuration."""
-    cfg = controller.config
-    params = controller.params
-    k = np.zeros(kernels.CONSTANTS_SIZE)
-    k[kernels.K_KP : kernels.K_KP + 8] = controller.kp
-    k[kernels.K_KD : kernels.K_KD + 8] = controller.kd
-    k[kernels.K_KI : kernels.K_KI + 8] = controller.ki
-    k[kernels.K_INTEGRAL_LIMIT : kernels.K_INTEGRAL_LIMIT + 8] = controller.integral_limit
-    k[kernels.K_ANTI_WINDUP] = float(cfg.anti_windup)
-    k[kernels.K_CORIOLIS] = float(cfg.coriolis)
-    k[kernels.K_COMPENSATION] = float(cfg.wrench_compensation)
-    k[kernels.K_OBSERVER_CORIOLIS] = float(observer.config.coriolis)
-    k[kernels.K_DT] = controller.dt
-    k[kernels.K_JOINT_REFERENCE_LIMIT] = controller.joint_reference_limit
-    k[kernels.K_FILTER_TRANSITION : kernels.K_FILTER_TRANSITION + 9] = controller.joint_filter.transition.ravel()
-    k[kernels.K_FILTER_INPUT : kernels.K_FILTER_INPUT + 3] = controller.joint_filter.input_gain
-    k[kernels.K_ALLOCATION_INVERSE : kernels.K_ALLOCATION_INVERSE + 16] = params.allocation_inverse.ravel()
-    k[kernels.K_ALLOCATION : kernels.K_ALLOCATION + 16] = params.allocation_matrix.ravel()
-    k[kernels.K_ALLOCATION_PRIORITY] = float(cfg.allocation_priority)
-    k[kernels.K_SERVO_ACHIEVED_MOMENT] = float(cfg.servo_achieved_moment)
-    k[kernels.K_MAX_THRUST] = params.max_thrust
-    k[kernels.K_MAX_TORQUE] = params.max_joint_torque
-    k[kernels.K_OBSERVER_BLEND : kernels.K_OBSERVER_BLEND + 8] = observer.blend
-    k[kernels.K_ROTOR_BLEND] = rotor_lag_estimate(plant, controller.dt).blend
-    _sensor_constants(k, sensor)
-    k[kernels.K_LOWER : kernels.K_LOWER + 6] = params.actuator_lower
-    k[kernels.K_UPPER : kernels.K_UPPER + 6] = params.actuator_upper
-    return k
-
-
-def _sensor_constants(k: np.ndarray, sensor: SensorModel) -> None:
-    noise = sensor.noise
-    k[kernels.K_NOISE_STD : kernels.K_NOISE_STD + 5] = [
-        noise.position_std, noise.attitude_std, noise.joint_angle_std,
-        noise.linear_velocity_std, noise.angular_velocity_std,
-    ]
-    k[kernels.K_RATE_BLEND] = sensor.rate_blend
-    k[kernels.K_SAMPLE_PERIOD] = sensor.sample_period
-    k[kernels.K_SENSOR_FAULTS] = float(noise.has_faults)
-    k[kernels.K_DROPOUT_PROBABILITY] = noise.dropout_probability
-    k[kernels.K_OUTLIER_PROBABILITY] = noise.outlier_probability
-    k[kernels.K_OUTLIER_MAGNITUDE] = noise.outlier_magnitude
+    return kernels.CONSTANTS.pack(kernels.LoopParts(plant, controller, observer, sensor))
 
 
 class FastClosedLoop:
@@ -110,12 +70,18 @@ class FastClosedLoop:
         self.control_period = plant.timestep
         self.constants = loop_constants(plant, controller, observer, sensor)
         self.packed_params = pack_params(controller.params)
-        self.state = np.zeros(kernels.STATE_SIZE)
+        self.state = np.zeros(kernels.STATE.size)
         self._work = make_work()
         self._scratch = np.zeros((kernels.SCRATCH_ROWS, kernels.SCRATCH_WIDTH))
-        self._actuator_index = np.concatenate([plant._rotor_actuators, plant._servo_actuators]).astype(np.int64)
-        self._lower = self.constants[kernels.K_LOWER : kernels.K_LOWER + 6].copy()
-        self._upper = self.constants[kernels.K_UPPER : kernels.K_UPPER + 6].copy()
+        self._indices = np.zeros(kernels.INDICES_SIZE, dtype=np.int64)
+        self._indices[kernels.I_ACTUATORS : kernels.I_ACTUATORS + 6] = np.concatenate(
+            [plant._rotor_actuators, plant._servo_actuators]
+        )
+        self._indices[kernels.I_GRIPPER_SITE] = plant._gripper_site
+        self._indices[kernels.I_GRASP_SITE] = plant._grasp_site if plant.scene.with_object else plant._gripper_site
+        self._parts = kernels.LoopParts(plant, controller, observer, sensor)
+        self._lower = self.constants[kernels.K.LOWER : kernels.K.LOWER + 6].copy()
+        self._upper = self.constants[kernels.K.UPPER : kernels.K.UPPER + 6].copy()
         self._zero_input = np.zeros(6)
         self.grasp_time: float | None = None
         self.last_period = PeriodSummary(0, np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6))
@@ -127,12 +93,15 @@ class FastClosedLoop:
         data = self.plant.data
         self._qpos, self._qvel, self._ctrl = data.qpos, data.qvel, data.ctrl
         self._warnings = data.warning.number
-        self._site_xpos = data.site_xpos
-        self._gripper_site = self.plant._gripper_site
-        self._grasp_site = self.plant._grasp_site if self.plant.scene.with_object else self.plant._gripper_site
+        self._physics = (data.qpos, data.qvel, data.ctrl, self._warnings, data.site_xpos)
         function = c_mj_step() if self._c_stepping_requested else None
         pointers = addresses(self.plant.model, data) if function is not None else None
         self._c_step, self._c_pointers = (function, pointers) if pointers is not None else (None, None)
+
+    @property
+    def buffers(self) -> tuple:
+        """The kernels' buffer tuple (:data:`loop_kernels.BUFFERS`), views of this loop's arrays."""
+        return (self.packed_params, self.constants, self.state, self._work, self._scratch, self._indices)
 
     @property
     def c_stepping(self) -> bool:
@@ -141,7 +110,7 @@ class FastClosedLoop:
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for name in ("_qpos", "_qvel", "_ctrl", "_warnings", "_site_xpos", "_c_step", "_c_pointers"):
+        for name in ("_qpos", "_qvel", "_ctrl", "_warnings", "_physics", "_c_step", "_c_pointers"):
             state.pop(name)
         return state
 
@@ -171,30 +140,30 @@ class FastClosedLoop:
 
     @property
     def time(self) -> float:
-        return float(self.state[kernels.S_TIME])
+        return float(self.state[kernels.S.TIME])
 
     def _state_copy(self, offset: int, size: int) -> np.ndarray:
         return self.state[offset : offset + size].copy()
 
     @property
     def measurement(self) -> Measurement:
-        return Measurement(self._state_copy(kernels.S_Q, 8), self._state_copy(kernels.S_QD, 8))
+        return Measurement(self._state_copy(kernels.S.Q, 8), self._state_copy(kernels.S.QD, 8))
 
     @property
     def joint_reference(self) -> np.ndarray:
-        return self._state_copy(kernels.S_JOINT_REFERENCE, 2)
+        return self._state_copy(kernels.S.JOINT_REFERENCE, 2)
 
     @property
     def joint_reference_raw(self) -> np.ndarray:
-        return self._state_copy(kernels.S_JOINT_REFERENCE_RAW, 2)
+        return self._state_copy(kernels.S.JOINT_REFERENCE_RAW, 2)
 
     @property
     def wrench_estimate(self) -> np.ndarray:
-        return self._state_copy(kernels.S_WRENCH, 6)
+        return self._state_copy(kernels.S.WRENCH, 6)
 
     @property
     def generalized_estimate(self) -> np.ndarray:
-        return self._state_copy(kernels.S_GENERALIZED, 8)
+        return self._state_copy(kernels.S.GENERALIZED, 8)
 
     def seed_sensor(self, seed: int) -> None:
         """Give the sensor model fresh generators (the env draws the seed per episode)."""
@@ -203,7 +172,7 @@ class FastClosedLoop:
     def set_sensor_noise(self, noise: SensorNoise) -> None:
         """Change the noise levels and faults (e.g. per episode, before reset)."""
         self.sensor.set_noise(noise)
-        _sensor_constants(self.constants, self.sensor)
+        kernels.CONSTANTS.fill(self.constants, self._parts, group="sensor")
 
     @property
     def sensor_noise(self) -> SensorNoise:
@@ -226,16 +195,16 @@ class FastClosedLoop:
         self.plant.reset(q, qd)
         s = self.state
         s[:] = 0.0
-        s[kernels.S_ROTOR : kernels.S_ROTOR + 4] = self.plant.applied_thrusts()
-        s[kernels.S_WARNINGS] = float(self._warnings.sum())
+        s[kernels.S.ROTOR : kernels.S.ROTOR + 4] = self.plant.applied_thrusts()
+        s[kernels.S.WARNINGS] = float(self._warnings.sum())
         rule = self.grasp_rule
         if rule is not None and self.plant.scene.with_object:
-            s[kernels.S_GRASP_PENDING] = 1.0
-            s[kernels.S_GRASP_EARLIEST] = rule.earliest
-            s[kernels.S_GRASP_TOLERANCE] = rule.tolerance
+            s[kernels.S.GRASP_PENDING] = 1.0
+            s[kernels.S.GRASP_EARLIEST] = rule.earliest
+            s[kernels.S.GRASP_TOLERANCE] = rule.tolerance
         self.grasp_time = None
         _, true_qd = self.plant.state()
-        s[kernels.S_JOINT_RATE : kernels.S_JOINT_RATE + 2] = true_qd[6:8]
+        s[kernels.S.JOINT_RATE : kernels.S.JOINT_RATE + 2] = true_qd[6:8]
         kernels.measure(self._qpos, self._qvel, self._noise(1)[0], self.constants, s)
         return self.measurement
 
@@ -273,13 +242,10 @@ class FastClosedLoop:
         references = self._references(n_steps)
         noise = self._noise(n_steps)
         s = self.state
-        s[kernels.S_APPLIED_SUM : kernels.S_APPLIED_SUM + 6] = 0.0
-        s[kernels.S_WRENCH_SUM : kernels.S_WRENCH_SUM + 6] = 0.0
-        s[kernels.S_SATURATION_SUM : kernels.S_SATURATION_SUM + 6] = 0.0
-        kernels.control(
-            references[0], policy_input, mode, self.packed_params, self.constants, s, self._work, self._scratch,
-            self._ctrl, self._actuator_index,
-        )  # fmt: skip
+        s[kernels.S.APPLIED_SUM : kernels.S.APPLIED_SUM + 6] = 0.0
+        s[kernels.S.WRENCH_SUM : kernels.S.WRENCH_SUM + 6] = 0.0
+        s[kernels.S.SATURATION_SUM : kernels.S.SATURATION_SUM + 6] = 0.0
+        kernels.control(references[0], policy_input, mode, self.buffers, self._ctrl)
         stepper = self._run_in_c if self._c_step is not None else self._run_in_python
         stepper(n_steps, noise, references, policy_input, mode)
         self.last_period = self._summary(n_steps)
@@ -301,11 +267,8 @@ class FastClosedLoop:
         for k in range(n_steps):
             mujoco.mj_step(model, data)
             status = kernels.post_step_control(
-                self._qpos, self._qvel, self._warnings, self._site_xpos, self._gripper_site, self._grasp_site,
-                noise[k], references[min(k + 1, last)], policy_input, mode, k < last,
-                self.packed_params, self.constants, self.state, self._work, self._scratch, self._ctrl,
-                self._actuator_index,
-            )  # fmt: skip
+                self._physics, noise[k], references[min(k + 1, last)], policy_input, mode, k < last, self.buffers
+            )
             self._react(status, k)
 
     def _run_in_c(self, n_steps: int, noise: np.ndarray, references: np.ndarray, policy_input: np.ndarray,
@@ -313,27 +276,24 @@ class FastClosedLoop:
         start = 0
         while start < n_steps:
             status, k = kernels.run_steps(
-                self._c_step, *self._c_pointers, start, n_steps,
-                self._qpos, self._qvel, self._warnings, self._site_xpos, self._gripper_site, self._grasp_site,
-                noise, references, policy_input, mode,
-                self.packed_params, self.constants, self.state, self._work, self._scratch, self._ctrl,
-                self._actuator_index,
-            )  # fmt: skip
+                self._c_step, *self._c_pointers, start, n_steps, self._physics, noise, references, policy_input, mode,
+                self.buffers,
+            )
             self._react(status, k)
             start = k + 1
 
     def _summary(self, steps: int, failed: bool = False) -> PeriodSummary:
         s = self.state
-        applied = s[kernels.S_APPLIED : kernels.S_APPLIED + 6].copy()
-        total = s[kernels.S_APPLIED_SUM : kernels.S_APPLIED_SUM + 6] - (applied if failed else 0.0)
+        applied = s[kernels.S.APPLIED : kernels.S.APPLIED + 6].copy()
+        total = s[kernels.S.APPLIED_SUM : kernels.S.APPLIED_SUM + 6] - (applied if failed else 0.0)
         mean = total / steps if steps else np.zeros(6)
         # the estimate is updated in each completed step (and in a failing one, before mj_step)
         updates = steps + 1 if failed else steps
-        wrench = s[kernels.S_WRENCH_SUM : kernels.S_WRENCH_SUM + 6] / updates if updates else self.wrench_estimate
-        saturated = s[kernels.S_SATURATION_SUM : kernels.S_SATURATION_SUM + 6]
+        wrench = s[kernels.S.WRENCH_SUM : kernels.S.WRENCH_SUM + 6] / updates if updates else self.wrench_estimate
+        saturated = s[kernels.S.SATURATION_SUM : kernels.S.SATURATION_SUM + 6]
         saturation = saturated / updates if updates else np.zeros(6)
         return PeriodSummary(
-            steps, mean, s[kernels.S_BASELINE : kernels.S_BASELINE + 6].copy(), applied, wrench, saturation
+            steps, mean, s[kernels.S.BASELINE : kernels.S.BASELINE + 6].copy(), applied, wrench, saturation
         )
 
     def step(self, correction: np.ndarray | None = None, command: np.ndarray | None = None) -> StepRecord:

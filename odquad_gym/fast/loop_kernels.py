@@ -9,9 +9,15 @@ The definitions are :class:`odquad_gym.sensors.SensorModel`,
 array views, so Python's only per-step work is that call and ``mj_step`` itself.
 ``tests/test_fast_loop.py`` holds the two equal to 1e-12 over whole episodes.
 
-State lives in one flat float64 vector (offsets ``S_*``), constants in another
-(``K_*``); scratch matrices in one 2-D buffer (rows ``B_*``). Exact rewrites of the
-reference that keep the results:
+State lives in one flat float64 vector, constants in another, each declared once as a
+field list (:data:`STATE`, :data:`CONSTANTS`, :mod:`odquad_gym.fast.layout`): offsets
+``S.<NAME>`` / ``K.<NAME>`` and the packing of the constants from the reference parts
+follow from it; scratch matrices in one 2-D buffer (rows ``B_*``). The kernels take the
+loop's arrays as one tuple (:data:`BUFFERS`). Adding a controller term takes three
+edits: its key in ``ControllerConfig`` (and ``configs/controller/paper.yaml``), its math
+in ``TwoLoopController``, and here its math plus one ``Field`` line (with the source
+that reads the key) in :data:`CONSTANTS`; the switch then joins ``SWITCHES`` in
+``tests/test_fast_loop.py``. Exact rewrites of the reference that keep the results:
 
 * M(q) and g(q) at the measured q are computed once and serve controller and observer.
 * T(phi)^-1 and T(phi)^-T are written out in closed form (T is a rotation times
@@ -23,9 +29,12 @@ reference that keep the results:
 from __future__ import annotations
 
 from math import asin, atan2, cos, pi, sin, sqrt
+from typing import Any, NamedTuple
 
 from numba import njit
 
+from odquad_gym.closed_loop import rotor_lag_estimate
+from odquad_gym.fast.layout import Field, Layout
 from odquad_gym.fast.model_kernels import (
     N_COORDS,
     _joint_rotations,
@@ -38,70 +47,97 @@ from odquad_gym.fast.model_kernels import (
 )
 
 # ------------------------------------------------------------ state layout
-S_Q = 0  # measured q (8)
-S_QD = S_Q + 8  # measured qd (8)
-S_INTEGRAL = S_QD + 8  # PID integrals (8)
-S_FILTER = S_INTEGRAL + 8  # joint-reference filter: value (2), rate (2), acceleration (2)
-S_FILTER_STARTED = S_FILTER + 6
-S_ROTOR = S_FILTER_STARTED + 1  # controller-side rotor-lag estimate (4)
-S_RESIDUAL = S_ROTOR + 4  # observer residual r (8)
-S_WRENCH = S_RESIDUAL + 8  # h_C estimate (6)
-S_GENERALIZED = S_WRENCH + 6  # J_C^T h_C estimate (8)
-S_MOMENTUM = S_GENERALIZED + 8  # M qd at the previous sample (8)
-S_MODEL_RATE = S_MOMENTUM + 8  # eta - g (+ C^T qd) at the previous sample (8)
-S_HAVE_MOMENTUM = S_MODEL_RATE + 8
-S_PREVIOUS_JOINTS = S_HAVE_MOMENTUM + 1  # last encoder sample (2)
-S_JOINT_RATE = S_PREVIOUS_JOINTS + 2  # filtered joint rate (2)
-S_HAVE_PREVIOUS = S_JOINT_RATE + 2
-S_JOINT_REFERENCE = S_HAVE_PREVIOUS + 1  # filtered joint reference of the last step (2)
-S_JOINT_REFERENCE_RAW = S_JOINT_REFERENCE + 2  # (2)
-S_FORCE_WORLD = S_JOINT_REFERENCE_RAW + 2  # f0 of the last step (3)
-S_DESIRED = S_FORCE_WORLD + 3  # desired generalized force of the last step (8)
-S_BASELINE = S_DESIRED + 8  # controller command of the last step (6)
-S_APPLIED = S_BASELINE + 6  # applied command of the last step (6)
-S_APPLIED_SUM = S_APPLIED + 6  # sum of applied commands since the period began (6)
-S_TIME = S_APPLIED_SUM + 6
-S_GRASP_PENDING = S_TIME + 1  # 1 while the grasp rule may still fire
-S_GRASP_EARLIEST = S_GRASP_PENDING + 1
-S_GRASP_TOLERANCE = S_GRASP_EARLIEST + 1
-S_WARNINGS = S_GRASP_TOLERANCE + 1  # MuJoCo warning count after the last checked step
-S_PREVIOUS_POSE = S_WARNINGS + 1  # last reported pose, for sensor dropout (6)
-S_HAVE_POSE = S_PREVIOUS_POSE + 6
-S_WRENCH_SUM = S_HAVE_POSE + 1  # sum of h_C estimates since the period began (6)
-S_SATURATION_SUM = S_WRENCH_SUM + 6  # control steps since the period began with each actuator's demand beyond its limits (6)
-STATE_SIZE = S_SATURATION_SUM + 6
+# What the kernels keep between calls; FastClosedLoop zeroes it at reset.
+STATE = Layout("state", [
+    Field("Q", 8, "measured q"),
+    Field("QD", 8, "measured qd"),
+    Field("INTEGRAL", 8, "PID integrals"),
+    Field("FILTER", 6, "joint-reference filter: value (2), rate (2), acceleration (2)"),
+    Field("FILTER_STARTED", 1, "1 once the filter holds a value"),
+    Field("ROTOR", 4, "controller-side rotor-lag estimate of the thrusts acting"),
+    Field("RESIDUAL", 8, "observer residual r"),
+    Field("WRENCH", 6, "h_C estimate"),
+    Field("GENERALIZED", 8, "J_C^T h_C estimate"),
+    Field("MOMENTUM", 8, "M qd at the previous sample"),
+    Field("MODEL_RATE", 8, "eta - g (+ C^T qd) at the previous sample"),
+    Field("HAVE_MOMENTUM", 1, "1 once the observer has a previous sample"),
+    Field("PREVIOUS_JOINTS", 2, "last encoder sample"),
+    Field("JOINT_RATE", 2, "filtered joint rate"),
+    Field("HAVE_PREVIOUS", 1, "1 once the encoder has a previous sample"),
+    Field("JOINT_REFERENCE", 2, "filtered joint reference of the last step"),
+    Field("JOINT_REFERENCE_RAW", 2, "unfiltered joint reference of the last step"),
+    Field("FORCE_WORLD", 3, "f0 of the last step"),
+    Field("DESIRED", 8, "desired generalized force of the last step"),
+    Field("BASELINE", 6, "controller command of the last step"),
+    Field("APPLIED", 6, "applied command of the last step"),
+    Field("APPLIED_SUM", 6, "sum of applied commands since the period began"),
+    Field("TIME", 1, "s"),
+    Field("GRASP_PENDING", 1, "1 while the grasp rule may still fire"),
+    Field("GRASP_EARLIEST", 1, "s"),
+    Field("GRASP_TOLERANCE", 1, "m"),
+    Field("WARNINGS", 1, "MuJoCo warning count after the last checked step"),
+    Field("PREVIOUS_POSE", 6, "last reported pose, for sensor dropout"),
+    Field("HAVE_POSE", 1, "1 once a pose was reported"),
+    Field("WRENCH_SUM", 6, "sum of h_C estimates since the period began"),
+    Field("SATURATION_SUM", 6, "control steps since the period began with each actuator's demand beyond its limits"),
+])
+S = STATE.at
+
 
 # --------------------------------------------------------- constant layout
-K_KP = 0  # (8)
-K_KD = K_KP + 8
-K_KI = K_KD + 8
-K_INTEGRAL_LIMIT = K_KI + 8
-K_ANTI_WINDUP = K_INTEGRAL_LIMIT + 8
-K_CORIOLIS = K_ANTI_WINDUP + 1
-K_COMPENSATION = K_CORIOLIS + 1
-K_OBSERVER_CORIOLIS = K_COMPENSATION + 1
-K_DT = K_OBSERVER_CORIOLIS + 1
-K_JOINT_REFERENCE_LIMIT = K_DT + 1
-K_FILTER_TRANSITION = K_JOINT_REFERENCE_LIMIT + 1  # 3x3 row-major
-K_FILTER_INPUT = K_FILTER_TRANSITION + 9  # (3)
-K_ALLOCATION_INVERSE = K_FILTER_INPUT + 3  # 4x4 row-major
-K_MAX_THRUST = K_ALLOCATION_INVERSE + 16
-K_MAX_TORQUE = K_MAX_THRUST + 1
-K_OBSERVER_BLEND = K_MAX_TORQUE + 1  # (8)
-K_ROTOR_BLEND = K_OBSERVER_BLEND + 8
-K_NOISE_STD = K_ROTOR_BLEND + 1  # position, attitude, joint angle, linear velocity, angular velocity
-K_RATE_BLEND = K_NOISE_STD + 5
-K_SAMPLE_PERIOD = K_RATE_BLEND + 1
-K_LOWER = K_SAMPLE_PERIOD + 1  # (6)
-K_UPPER = K_LOWER + 6  # (6)
-K_SENSOR_FAULTS = K_UPPER + 6  # 1 when dropout or outliers are on
-K_DROPOUT_PROBABILITY = K_SENSOR_FAULTS + 1
-K_OUTLIER_PROBABILITY = K_DROPOUT_PROBABILITY + 1
-K_OUTLIER_MAGNITUDE = K_OUTLIER_PROBABILITY + 1
-K_ALLOCATION = K_OUTLIER_MAGNITUDE + 1  # N, 4x4 row-major
-K_ALLOCATION_PRIORITY = K_ALLOCATION + 16  # 1: thrust, roll/pitch, then drag moment
-K_SERVO_ACHIEVED_MOMENT = K_ALLOCATION_PRIORITY + 1  # 1: servos react the saturated rotors' moment
-CONSTANTS_SIZE = K_SERVO_ACHIEVED_MOMENT + 1
+# Each constant's source is a function of the loop's parts (LoopParts); group "sensor"
+# is refilled when the noise changes.
+def _sensor_noise(field: str):
+    return lambda parts: getattr(parts.sensor.noise, field)
+
+
+CONSTANTS = Layout("constants", [
+    Field("KP", 8, "proportional gains", lambda p: p.controller.kp),
+    Field("KD", 8, "derivative gains", lambda p: p.controller.kd),
+    Field("KI", 8, "integral gains", lambda p: p.controller.ki),
+    Field("INTEGRAL_LIMIT", 8, "anti-windup bounds", lambda p: p.controller.integral_limit),
+    Field("ANTI_WINDUP", 1, "1: clip the integrals", lambda p: p.controller.config.anti_windup),
+    Field("CORIOLIS", 1, "1: C(q, qd) qd in the controller", lambda p: p.controller.config.coriolis),
+    Field("COMPENSATION", 1, "1: subtract the observer's estimate", lambda p: p.controller.config.wrench_compensation),
+    Field("OBSERVER_CORIOLIS", 1, "1: C^T qd in the observer", lambda p: p.observer.config.coriolis),
+    Field("DT", 1, "control period, s", lambda p: p.controller.dt),
+    Field("JOINT_REFERENCE_LIMIT", 1, "rad", lambda p: p.controller.joint_reference_limit),
+    Field("FILTER_TRANSITION", 9, "joint filter, 3x3 row-major", lambda p: p.controller.joint_filter.transition),
+    Field("FILTER_INPUT", 3, "joint filter input gain", lambda p: p.controller.joint_filter.input_gain),
+    Field("ALLOCATION_INVERSE", 16, "N^-1, 4x4 row-major", lambda p: p.controller.params.allocation_inverse),
+    Field("MAX_THRUST", 1, "N", lambda p: p.controller.params.max_thrust),
+    Field("MAX_TORQUE", 1, "N m", lambda p: p.controller.params.max_joint_torque),
+    Field("OBSERVER_BLEND", 8, "observer gains as blends", lambda p: p.observer.blend),
+    Field("ROTOR_BLEND", 1, "rotor-lag estimate blend", lambda p: rotor_lag_estimate(p.plant, p.controller.dt).blend),
+    Field("NOISE_STD", 5, "position, attitude, joint angle, linear velocity, angular velocity", lambda p: [
+        p.sensor.noise.position_std, p.sensor.noise.attitude_std, p.sensor.noise.joint_angle_std,
+        p.sensor.noise.linear_velocity_std, p.sensor.noise.angular_velocity_std,
+    ], "sensor"),
+    Field("RATE_BLEND", 1, "encoder rate filter blend", lambda p: p.sensor.rate_blend, "sensor"),
+    Field("SAMPLE_PERIOD", 1, "s", lambda p: p.sensor.sample_period, "sensor"),
+    Field("LOWER", 6, "actuator lower limits", lambda p: p.controller.params.actuator_lower),
+    Field("UPPER", 6, "actuator upper limits", lambda p: p.controller.params.actuator_upper),
+    Field("SENSOR_FAULTS", 1, "1 when dropout or outliers are on", _sensor_noise("has_faults"), "sensor"),
+    Field("DROPOUT_PROBABILITY", 1, "per sample", _sensor_noise("dropout_probability"), "sensor"),
+    Field("OUTLIER_PROBABILITY", 1, "per sample", _sensor_noise("outlier_probability"), "sensor"),
+    Field("OUTLIER_MAGNITUDE", 1, "m", _sensor_noise("outlier_magnitude"), "sensor"),
+    Field("ALLOCATION", 16, "N, 4x4 row-major", lambda p: p.controller.params.allocation_matrix),
+    Field("ALLOCATION_PRIORITY", 1, "1: thrust, roll/pitch, then drag moment",
+          lambda p: p.controller.config.allocation_priority),
+    Field("SERVO_ACHIEVED_MOMENT", 1, "1: servos react the saturated rotors' moment",
+          lambda p: p.controller.config.servo_achieved_moment),
+])
+K = CONSTANTS.at
+
+
+class LoopParts(NamedTuple):
+    """The reference parts a loop's constants come from."""
+
+    plant: Any
+    controller: Any
+    observer: Any
+    sensor: Any
+
 
 # ----------------------------------------------------------- scratch rows
 B_MASS = 0  # 8 rows
@@ -121,6 +157,15 @@ REFERENCE_WIDTH = 18  # the trajectory-output order: p_d, v_d, a_d, phi_d, phid_
 
 # TwoLoopController's ALLOCATION_PRIORITY as (first, last) rows of the rotor wrench
 ALLOCATION_PRIORITY_RANGES = ((0, 0), (1, 2), (3, 3))
+
+# the loop's kernel buffers, one tuple: (params, constants, state, work, scratch, indices);
+# indices (int64) holds the actuator ids of [rotor 1-4, servo alpha, beta] in MuJoCo's ctrl,
+# then the gripper and grasp-point site ids
+BUFFERS = ("params", "constants", "state", "work", "scratch", "indices")
+I_ACTUATORS = 0
+I_GRIPPER_SITE = 6
+I_GRASP_SITE = 7
+INDICES_SIZE = 8
 
 # modes of the policy input
 MODE_BASELINE = 0
@@ -147,12 +192,12 @@ def _clip(value, low, high):
 
 @njit(cache=True, fastmath=False)
 def _pid(i, gamma, error, error_rate, constants, state):
-    """gamma + K_D e' + K_P e + K_I int(e) of coordinate i."""
+    """gamma + K.D e' + K.P e + K.I int(e) of coordinate i."""
     return (
         gamma[i]
-        + constants[K_KD + i] * error_rate[i]
-        + constants[K_KP + i] * error[i]
-        + constants[K_KI + i] * state[S_INTEGRAL + i]
+        + constants[K.KD + i] * error_rate[i]
+        + constants[K.KP + i] * error[i]
+        + constants[K.KI + i] * state[S.INTEGRAL + i]
     )
 
 
@@ -196,51 +241,51 @@ def measure(qpos, qvel, noise, constants, state):
     r00 = 1.0 - 2.0 * (y * y + z * z)
     true_rpy = (atan2(r21, r22), -asin(_clip(r20, -1.0, 1.0)), atan2(r10, r00))
 
-    sp, sa, sj = constants[K_NOISE_STD], constants[K_NOISE_STD + 1], constants[K_NOISE_STD + 2]
-    sv, sw = constants[K_NOISE_STD + 3], constants[K_NOISE_STD + 4]
+    sp, sa, sj = constants[K.NOISE_STD], constants[K.NOISE_STD + 1], constants[K.NOISE_STD + 2]
+    sv, sw = constants[K.NOISE_STD + 3], constants[K.NOISE_STD + 4]
     for i in range(3):
-        state[S_Q + i] = qpos[i] + sp * noise[i]
-        state[S_Q + 3 + i] = true_rpy[i] + sa * noise[3 + i]
-        state[S_QD + i] = qvel[i] + sv * noise[8 + i]
+        state[S.Q + i] = qpos[i] + sp * noise[i]
+        state[S.Q + 3 + i] = true_rpy[i] + sa * noise[3 + i]
+        state[S.QD + i] = qvel[i] + sv * noise[8 + i]
     for i in range(2):
-        state[S_Q + 6 + i] = qpos[7 + i] + sj * noise[6 + i]
-    if constants[K_SENSOR_FAULTS] != 0.0:
-        if noise[15] < constants[K_OUTLIER_PROBABILITY]:
-            magnitude = constants[K_OUTLIER_MAGNITUDE]
-            state[S_Q + int(3.0 * noise[16])] += magnitude if noise[17] < 0.5 else -magnitude
-        if noise[14] < constants[K_DROPOUT_PROBABILITY] and state[S_HAVE_POSE] != 0.0:
+        state[S.Q + 6 + i] = qpos[7 + i] + sj * noise[6 + i]
+    if constants[K.SENSOR_FAULTS] != 0.0:
+        if noise[15] < constants[K.OUTLIER_PROBABILITY]:
+            magnitude = constants[K.OUTLIER_MAGNITUDE]
+            state[S.Q + int(3.0 * noise[16])] += magnitude if noise[17] < 0.5 else -magnitude
+        if noise[14] < constants[K.DROPOUT_PROBABILITY] and state[S.HAVE_POSE] != 0.0:
             for i in range(6):
-                state[S_Q + i] = state[S_PREVIOUS_POSE + i]
+                state[S.Q + i] = state[S.PREVIOUS_POSE + i]
         for i in range(6):
-            state[S_PREVIOUS_POSE + i] = state[S_Q + i]
-        state[S_HAVE_POSE] = 1.0
+            state[S.PREVIOUS_POSE + i] = state[S.Q + i]
+        state[S.HAVE_POSE] = 1.0
 
     # gyro: MuJoCo's qvel[3:6] is the platform-frame rate, the reference's E(q) qd
     b0 = qvel[3] + sw * noise[11]
     b1 = qvel[4] + sw * noise[12]
     b2 = qvel[5] + sw * noise[13]
-    r0, _ = _platform_rotation(state[S_Q : S_Q + 8])
+    r0, _ = _platform_rotation(state[S.Q : S.Q + 8])
     w0 = r0[0] * b0 + r0[1] * b1 + r0[2] * b2
     w1 = r0[3] * b0 + r0[4] * b1 + r0[5] * b2
     w2 = r0[6] * b0 + r0[7] * b1 + r0[8] * b2
     # RPY rates = T(phi_meas)^-1 omega_world
-    theta, psi = state[S_Q + 4], state[S_Q + 5]
+    theta, psi = state[S.Q + 4], state[S.Q + 5]
     ct, st, cp, sp_ = cos(theta), sin(theta), cos(psi), sin(psi)
     roll_rate = (cp * w0 + sp_ * w1) / ct
-    state[S_QD + 3] = roll_rate
-    state[S_QD + 4] = -sp_ * w0 + cp * w1
-    state[S_QD + 5] = w2 + st * roll_rate
+    state[S.QD + 3] = roll_rate
+    state[S.QD + 4] = -sp_ * w0 + cp * w1
+    state[S.QD + 5] = w2 + st * roll_rate
 
-    period = constants[K_SAMPLE_PERIOD]
-    blend = constants[K_RATE_BLEND]
+    period = constants[K.SAMPLE_PERIOD]
+    blend = constants[K.RATE_BLEND]
     for i in range(2):
-        angle = state[S_Q + 6 + i]
-        if state[S_HAVE_PREVIOUS] != 0.0:
-            difference = (angle - state[S_PREVIOUS_JOINTS + i]) / period
-            state[S_JOINT_RATE + i] = state[S_JOINT_RATE + i] + blend * (difference - state[S_JOINT_RATE + i])
-        state[S_PREVIOUS_JOINTS + i] = angle
-        state[S_QD + 6 + i] = state[S_JOINT_RATE + i]
-    state[S_HAVE_PREVIOUS] = 1.0
+        angle = state[S.Q + 6 + i]
+        if state[S.HAVE_PREVIOUS] != 0.0:
+            difference = (angle - state[S.PREVIOUS_JOINTS + i]) / period
+            state[S.JOINT_RATE + i] = state[S.JOINT_RATE + i] + blend * (difference - state[S.JOINT_RATE + i])
+        state[S.PREVIOUS_JOINTS + i] = angle
+        state[S.QD + 6 + i] = state[S.JOINT_RATE + i]
+    state[S.HAVE_PREVIOUS] = 1.0
 
 
 @njit(cache=True, fastmath=False)
@@ -268,27 +313,30 @@ def _prioritized_thrusts(inverse, wrench_rotor, max_thrust, thrusts, direction):
 
 
 @njit(cache=True, fastmath=False)
-def control(reference, policy_input, mode, params, constants, state, work, scratch, ctrl, actuator_index):
-    """One control step at the current measurement: controller, saturation, observer; writes ctrl."""
-    q = state[S_Q : S_Q + 8]
-    qd = state[S_QD : S_QD + 8]
+def control(reference, policy_input, mode, buffers, ctrl):
+    """One control step at the current measurement: controller, saturation, observer; writes ctrl.
+
+    ``buffers``: the loop's (params, constants, state, work, scratch, indices), see :data:`BUFFERS`."""
+    params, constants, state, work, scratch, indices = buffers
+    q = state[S.Q : S.Q + 8]
+    qd = state[S.QD : S.QD + 8]
     mass = scratch[B_MASS : B_MASS + 8]
     gravity = scratch[B_GRAVITY]
     mass_matrix_into(q, params, work, mass)
     gravity_vector_into(q, params, work, gravity)
     bias = scratch[B_VECTOR]
     bias[:] = gravity
-    if constants[K_CORIOLIS] != 0.0 or constants[K_OBSERVER_CORIOLIS] != 0.0:
+    if constants[K.CORIOLIS] != 0.0 or constants[K.OBSERVER_CORIOLIS] != 0.0:
         coriolis = scratch[B_CORIOLIS : B_CORIOLIS + 8]
         coriolis_matrix_into(q, qd, params, work, coriolis)
-    if constants[K_CORIOLIS] != 0.0:
+    if constants[K.CORIOLIS] != 0.0:
         for i in range(8):
             acc = 0.0
             for j in range(8):
                 acc += scratch[B_CORIOLIS + i, j] * qd[j]
             bias[i] += acc
-    use_compensation = constants[K_COMPENSATION] != 0.0
-    dt = constants[K_DT]
+    use_compensation = constants[K.COMPENSATION] != 0.0
+    dt = constants[K.DT]
 
     # --- outer loop: position (and attitude feedforward into f0)
     error = scratch[B_VECTOR + 1]
@@ -302,7 +350,7 @@ def control(reference, policy_input, mode, params, constants, state, work, scrat
         gamma[i] = reference[6 + i]
         gamma[3 + i] = reference[15 + i]
     for i in range(6):
-        state[S_INTEGRAL + i] += error[i] * dt
+        state[S.INTEGRAL + i] += error[i] * dt
     pid = scratch[B_VECTOR + 4]
     for i in range(6):
         pid[i] = _pid(i, gamma, error, error_rate, constants, state)
@@ -316,8 +364,8 @@ def control(reference, policy_input, mode, params, constants, state, work, scrat
             acc2 += mass[i, 3 + j] * pid[3 + j]
         force[i] = acc + acc2 + bias[i]
         if use_compensation:
-            force[i] -= state[S_GENERALIZED + i]
-        state[S_FORCE_WORLD + i] = force[i]
+            force[i] -= state[S.GENERALIZED + i]
+        state[S.FORCE_WORLD + i] = force[i]
 
     # --- joint references from the force direction
     r0, _ = _platform_rotation(q)  # row-major tuples
@@ -329,23 +377,23 @@ def control(reference, policy_input, mode, params, constants, state, work, scrat
     )  # R0^T f0
     thrust_total = sqrt(force[0] * force[0] + force[1] * force[1] + force[2] * force[2])
     safe_thrust = max(thrust_total, 1e-6)
-    limit = constants[K_JOINT_REFERENCE_LIMIT]
+    limit = constants[K.JOINT_REFERENCE_LIMIT]
     raw0 = _clip(atan2(-fp[1], fp[2]), -limit, limit)
     raw1 = _clip(asin(_clip(fp[0] / safe_thrust, -1.0, 1.0)), -limit, limit)
-    state[S_JOINT_REFERENCE_RAW] = raw0
-    state[S_JOINT_REFERENCE_RAW + 1] = raw1
-    f = S_FILTER
-    if state[S_FILTER_STARTED] == 0.0:
+    state[S.JOINT_REFERENCE_RAW] = raw0
+    state[S.JOINT_REFERENCE_RAW + 1] = raw1
+    f = S.FILTER
+    if state[S.FILTER_STARTED] == 0.0:
         for i in range(6):
             state[f + i] = 0.0
         state[f] = raw0
         state[f + 1] = raw1
-        state[S_FILTER_STARTED] = 1.0
+        state[S.FILTER_STARTED] = 1.0
     joint_ref = (state[f], state[f + 1])
     joint_rate = (state[f + 2], state[f + 3])
     joint_acc = (state[f + 4], state[f + 5])
-    phi = constants[K_FILTER_TRANSITION : K_FILTER_TRANSITION + 9]
-    gain = constants[K_FILTER_INPUT : K_FILTER_INPUT + 3]
+    phi = constants[K.FILTER_TRANSITION : K.FILTER_TRANSITION + 9]
+    gain = constants[K.FILTER_INPUT : K.FILTER_INPUT + 3]
     raw = (raw0, raw1)
     for column in range(2):
         x0, x1, x2 = joint_ref[column], joint_rate[column], joint_acc[column]
@@ -353,30 +401,30 @@ def control(reference, policy_input, mode, params, constants, state, work, scrat
             state[f + 2 * row + column] = (
                 phi[3 * row] * x0 + phi[3 * row + 1] * x1 + phi[3 * row + 2] * x2 + gain[row] * raw[column]
             )
-    state[S_JOINT_REFERENCE] = joint_ref[0]
-    state[S_JOINT_REFERENCE + 1] = joint_ref[1]
+    state[S.JOINT_REFERENCE] = joint_ref[0]
+    state[S.JOINT_REFERENCE + 1] = joint_ref[1]
 
     # --- inner loop: attitude and joints
     for i in range(2):
         error[6 + i] = joint_ref[i] - q[6 + i]
         error_rate[6 + i] = joint_rate[i] - qd[6 + i]
         gamma[6 + i] = joint_acc[i]
-        state[S_INTEGRAL + 6 + i] += error[6 + i] * dt
-    if constants[K_ANTI_WINDUP] != 0.0:
+        state[S.INTEGRAL + 6 + i] += error[6 + i] * dt
+    if constants[K.ANTI_WINDUP] != 0.0:
         for i in range(8):
-            bound = constants[K_INTEGRAL_LIMIT + i]
-            state[S_INTEGRAL + i] = _clip(state[S_INTEGRAL + i], -bound, bound)
+            bound = constants[K.INTEGRAL_LIMIT + i]
+            state[S.INTEGRAL + i] = _clip(state[S.INTEGRAL + i], -bound, bound)
     gamma_full = scratch[B_VECTOR + 5]
     for i in range(8):
         gamma_full[i] = _pid(i, gamma, error, error_rate, constants, state)
-    desired = state[S_DESIRED : S_DESIRED + 8]
+    desired = state[S.DESIRED : S.DESIRED + 8]
     for i in range(8):
         acc = 0.0
         for j in range(8):
             acc += mass[i, j] * gamma_full[j]
         desired[i] = acc + bias[i]
         if use_compensation:
-            desired[i] -= state[S_GENERALIZED + i]
+            desired[i] -= state[S.GENERALIZED + i]
     for i in range(3):
         desired[i] = force[i]
 
@@ -392,9 +440,9 @@ def control(reference, policy_input, mode, params, constants, state, work, scrat
         r2[1] * moment[0] + r2[4] * moment[1] + r2[7] * moment[2],
         r2[2] * moment[0] + r2[5] * moment[1] + r2[8] * moment[2],
     )
-    max_thrust, max_torque = constants[K_MAX_THRUST], constants[K_MAX_TORQUE]
-    inverse = constants[K_ALLOCATION_INVERSE : K_ALLOCATION_INVERSE + 16]
-    baseline = state[S_BASELINE : S_BASELINE + 6]
+    max_thrust, max_torque = constants[K.MAX_THRUST], constants[K.MAX_TORQUE]
+    inverse = constants[K.ALLOCATION_INVERSE : K.ALLOCATION_INVERSE + 16]
+    baseline = state[S.BASELINE : S.BASELINE + 6]
     feasible = True
     for i in range(4):
         acc = 0.0
@@ -404,14 +452,14 @@ def control(reference, policy_input, mode, params, constants, state, work, scrat
         inside = 0.0 <= acc <= max_thrust
         feasible = feasible and inside
         if not inside:
-            state[S_SATURATION_SUM + i] += 1.0
-    if constants[K_ALLOCATION_PRIORITY] != 0.0 and not feasible:
+            state[S.SATURATION_SUM + i] += 1.0
+    if constants[K.ALLOCATION_PRIORITY] != 0.0 and not feasible:
         _prioritized_thrusts(inverse, wrench_rotor, max_thrust, baseline, scratch[B_VECTOR + 9, 4:8])
     for i in range(4):
         baseline[i] = _clip(baseline[i], 0.0, max_thrust)
-    if constants[K_SERVO_ACHIEVED_MOMENT] != 0.0:
+    if constants[K.SERVO_ACHIEVED_MOMENT] != 0.0:
         # the rotor-frame moment N[1:4] sigma of the saturated thrusts, to world: R2 mu2
-        allocation = constants[K_ALLOCATION : K_ALLOCATION + 16]
+        allocation = constants[K.ALLOCATION : K.ALLOCATION + 16]
         rotor_moment = scratch[B_VECTOR + 9, 4:7]
         for i in range(3):
             acc = 0.0
@@ -429,12 +477,12 @@ def control(reference, policy_input, mode, params, constants, state, work, scrat
     baseline[4] = _clip(torque0, -max_torque, max_torque)
     baseline[5] = _clip(torque1, -max_torque, max_torque)
     if abs(torque0) > max_torque:
-        state[S_SATURATION_SUM + 4] += 1.0
+        state[S.SATURATION_SUM + 4] += 1.0
     if abs(torque1) > max_torque:
-        state[S_SATURATION_SUM + 5] += 1.0
+        state[S.SATURATION_SUM + 5] += 1.0
 
     # --- policy input and saturation
-    applied = state[S_APPLIED : S_APPLIED + 6]
+    applied = state[S.APPLIED : S.APPLIED + 6]
     for i in range(6):
         if mode == MODE_CORRECTION:
             value = baseline[i] + policy_input[i]
@@ -443,39 +491,39 @@ def control(reference, policy_input, mode, params, constants, state, work, scrat
         else:
             value = baseline[i]
         if mode != MODE_BASELINE:
-            value = _clip(value, constants[K_LOWER + i], constants[K_UPPER + i])
+            value = _clip(value, constants[K.LOWER + i], constants[K.UPPER + i])
         applied[i] = value
-        state[S_APPLIED_SUM + i] += value
+        state[S.APPLIED_SUM + i] += value
 
     # --- observer, with the thrust acting now (controller-side rotor-lag estimate)
     thrusts_acting = scratch[B_VECTOR + 9, 0:4]
-    rotor_blend = constants[K_ROTOR_BLEND]
+    rotor_blend = constants[K.ROTOR_BLEND]
     for i in range(4):
-        thrusts_acting[i] = state[S_ROTOR + i]
-        state[S_ROTOR + i] = state[S_ROTOR + i] + rotor_blend * (applied[i] - state[S_ROTOR + i])
+        thrusts_acting[i] = state[S.ROTOR + i]
+        state[S.ROTOR + i] = state[S.ROTOR + i] + rotor_blend * (applied[i] - state[S.ROTOR + i])
     eta = scratch[B_VECTOR + 6]
     generalized_force_into(q, thrusts_acting, applied[4:6], params, eta)
     _observer_update(q, qd, eta, mass, gravity, params, constants, state, scratch)
 
     for i in range(6):
-        ctrl[actuator_index[i]] = applied[i]
+        ctrl[indices[I_ACTUATORS + i]] = applied[i]
 
 
 @njit(cache=True, fastmath=False)
 def _observer_update(q, qd, eta, mass, gravity, params, constants, state, scratch):
     """MomentumObserver.update with eta applied during [k, k+1)."""
-    dt = constants[K_DT]
+    dt = constants[K.DT]
     momentum = scratch[B_VECTOR + 7]
     for i in range(8):
         acc = 0.0
         for j in range(8):
             acc += mass[i, j] * qd[j]
         momentum[i] = acc
-    if state[S_HAVE_MOMENTUM] != 0.0:
+    if state[S.HAVE_MOMENTUM] != 0.0:
         for i in range(8):
-            innovation = (momentum[i] - state[S_MOMENTUM + i]) / dt - state[S_MODEL_RATE + i]
-            residual = state[S_RESIDUAL + i]
-            state[S_RESIDUAL + i] = residual + constants[K_OBSERVER_BLEND + i] * (innovation - residual)
+            innovation = (momentum[i] - state[S.MOMENTUM + i]) / dt - state[S.MODEL_RATE + i]
+            residual = state[S.RESIDUAL + i]
+            state[S.RESIDUAL + i] = residual + constants[K.OBSERVER_BLEND + i] * (innovation - residual)
         jacobian = scratch[B_JACOBIAN : B_JACOBIAN + 6]
         contact_jacobian_into(q, params, jacobian)
         normal = scratch[B_NORMAL : B_NORMAL + 6]
@@ -483,7 +531,7 @@ def _observer_update(q, qd, eta, mass, gravity, params, constants, state, scratc
         for i in range(6):
             acc = 0.0
             for k in range(8):
-                acc += jacobian[i, k] * state[S_RESIDUAL + k]
+                acc += jacobian[i, k] * state[S.RESIDUAL + k]
             projected[i] = acc
             for j in range(6):
                 acc = 0.0
@@ -493,60 +541,58 @@ def _observer_update(q, qd, eta, mass, gravity, params, constants, state, scratc
         wrench = scratch[B_VECTOR + 11]
         _solve_symmetric_positive(normal, projected, 6, wrench)
         for i in range(6):
-            state[S_WRENCH + i] = wrench[i]
-            state[S_WRENCH_SUM + i] += wrench[i]
+            state[S.WRENCH + i] = wrench[i]
+            state[S.WRENCH_SUM + i] += wrench[i]
         for k in range(8):
             acc = 0.0
             for i in range(6):
                 acc += jacobian[i, k] * wrench[i]
-            state[S_GENERALIZED + k] = acc
+            state[S.GENERALIZED + k] = acc
     for i in range(8):
-        state[S_MOMENTUM + i] = momentum[i]
-        state[S_MODEL_RATE + i] = eta[i] - gravity[i]
-    if constants[K_OBSERVER_CORIOLIS] != 0.0:
+        state[S.MOMENTUM + i] = momentum[i]
+        state[S.MODEL_RATE + i] = eta[i] - gravity[i]
+    if constants[K.OBSERVER_CORIOLIS] != 0.0:
         for j in range(8):
             acc = 0.0
             for i in range(8):
                 acc += scratch[B_CORIOLIS + i, j] * qd[i]
-            state[S_MODEL_RATE + j] += acc
-    state[S_HAVE_MOMENTUM] = 1.0
+            state[S.MODEL_RATE + j] += acc
+    state[S.HAVE_MOMENTUM] = 1.0
 
 
 @njit(cache=True, fastmath=False)
-def post_step_control(
-    qpos, qvel, warnings, site_xpos, gripper_site, grasp_site, noise, reference, policy_input, mode,
-    control_next, params, constants, state, work, scratch, ctrl, actuator_index,
-):
+def post_step_control(physics, noise, reference, policy_input, mode, control_next, buffers):
     """After one mj_step: warning check, time, grasp rule, measurement, and (if
-    ``control_next``) the next step's control. Returns a STATUS_* code; on
+    ``control_next``) the next step's control. ``physics``: MuJoCo's (qpos, qvel, ctrl,
+    warning counts, site_xpos) of this loop's data. Returns a STATUS_* code; on
     STATUS_WARNING nothing else was done."""
+    qpos, qvel, ctrl, warnings, site_xpos = physics
+    constants, state, indices = buffers[1], buffers[2], buffers[5]
     count = 0.0
     for i in range(warnings.shape[0]):
         count += warnings[i]
-    if count != state[S_WARNINGS]:
-        state[S_WARNINGS] = count
+    if count != state[S.WARNINGS]:
+        state[S.WARNINGS] = count
         return STATUS_WARNING
-    state[S_TIME] += constants[K_DT]
+    state[S.TIME] += constants[K.DT]
     status = STATUS_OK
-    if state[S_GRASP_PENDING] != 0.0 and state[S_TIME] >= state[S_GRASP_EARLIEST]:
-        d0 = site_xpos[gripper_site, 0] - site_xpos[grasp_site, 0]
-        d1 = site_xpos[gripper_site, 1] - site_xpos[grasp_site, 1]
-        d2 = site_xpos[gripper_site, 2] - site_xpos[grasp_site, 2]
-        if sqrt(d0 * d0 + d1 * d1 + d2 * d2) <= state[S_GRASP_TOLERANCE]:
-            state[S_GRASP_PENDING] = 0.0
+    if state[S.GRASP_PENDING] != 0.0 and state[S.TIME] >= state[S.GRASP_EARLIEST]:
+        gripper, grasp = indices[I_GRIPPER_SITE], indices[I_GRASP_SITE]
+        d0 = site_xpos[gripper, 0] - site_xpos[grasp, 0]
+        d1 = site_xpos[gripper, 1] - site_xpos[grasp, 1]
+        d2 = site_xpos[gripper, 2] - site_xpos[grasp, 2]
+        if sqrt(d0 * d0 + d1 * d1 + d2 * d2) <= state[S.GRASP_TOLERANCE]:
+            state[S.GRASP_PENDING] = 0.0
             status = STATUS_GRASP
     measure(qpos, qvel, noise, constants, state)
     if control_next:
-        control(reference, policy_input, mode, params, constants, state, work, scratch, ctrl, actuator_index)
+        control(reference, policy_input, mode, buffers, ctrl)
     return status
 
 
 @njit(cache=True, fastmath=False)
-def run_steps(
-    mj_step, model_address, data_address, start, n_steps,
-    qpos, qvel, warnings, site_xpos, gripper_site, grasp_site, noise, references, policy_input, mode,
-    params, constants, state, work, scratch, ctrl, actuator_index,
-):
+def run_steps(mj_step, model_address, data_address, start, n_steps, physics, noise, references, policy_input, mode,
+              buffers):
     """Steps ``start`` .. ``n_steps - 1`` of a period, ``mj_step`` called from here (a ctypes
     function of MuJoCo's C library on the given mjModel/mjData addresses).
 
@@ -559,8 +605,7 @@ def run_steps(
     for k in range(start, n_steps):
         mj_step(model_address, data_address)
         status = post_step_control(
-            qpos, qvel, warnings, site_xpos, gripper_site, grasp_site, noise[k], references[min(k + 1, last)],
-            policy_input, mode, k < last, params, constants, state, work, scratch, ctrl, actuator_index,
+            physics, noise[k], references[min(k + 1, last)], policy_input, mode, k < last, buffers
         )
         if status != STATUS_OK:
             return status, k
