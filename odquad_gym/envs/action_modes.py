@@ -8,7 +8,7 @@ and ``[-max_joint_torque, max_joint_torque]`` N m per servo.
 * :class:`ResidualActionMode` (``"residual"``): the baseline two-loop controller runs
   and the action adds ``action * residual_scale * span`` to its command, ``span`` =
   ``[max_thrust] * 4 + [max_joint_torque] * 2``; the sum is saturated. An all-zero
-  action passes ``correction=None``: exactly the baseline, bit for bit.
+  action runs the loop in its baseline mode: exactly the baseline, bit for bit.
 * :class:`FullActionMode` (``"full"``): the action is the command itself,
   ``lower + (action + 1) / 2 * (upper - lower)``. The baseline still computes (its
   output is observed, not applied) and the observer keeps running on what is applied.
@@ -25,6 +25,7 @@ import numpy as np
 from gymnasium import spaces
 
 from odquad_gym.config import quote
+from odquad_gym.fast.loop_kernels import MODE_BASELINE, MODE_COMMAND, MODE_CORRECTION
 
 ACTION_SIZE = 6
 ACTION_NAMES = ("thrust_1", "thrust_2", "thrust_3", "thrust_4", "torque_alpha", "torque_beta")
@@ -66,9 +67,11 @@ class ResidualActionMode:
         span = np.maximum(np.abs(lower), np.abs(upper))  # max_thrust (x4), max_joint_torque (x2)
         self.gain = self.scale * span
 
-    def loop_arguments(self, action: np.ndarray) -> dict[str, np.ndarray | None]:
-        """Keyword arguments of ``ClosedLoop.step`` for the whole policy period."""
-        return {"correction": self.gain * action if np.any(action) else None}
+    def loop_input(self, action: np.ndarray) -> tuple[int, np.ndarray]:
+        """The loop's (mode, input) for the whole policy period (``FastClosedLoop.run_input``)."""
+        if np.any(action):
+            return MODE_CORRECTION, self.gain * action
+        return MODE_BASELINE, np.zeros(ACTION_SIZE)
 
 
 class FullActionMode:
@@ -80,8 +83,8 @@ class FullActionMode:
         self.lower = np.array(lower, dtype=float)
         self.width = np.array(upper, dtype=float) - self.lower
 
-    def loop_arguments(self, action: np.ndarray) -> dict[str, np.ndarray | None]:
-        return {"command": self.lower + 0.5 * (action + 1.0) * self.width}
+    def loop_input(self, action: np.ndarray) -> tuple[int, np.ndarray]:
+        return MODE_COMMAND, self.lower + 0.5 * (action + 1.0) * self.width
 
 
 ActionModeFactory = Callable[[dict[str, Any], np.ndarray, np.ndarray], Any]

@@ -11,18 +11,19 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from odquad_gym.envs import step_kernel
 from odquad_gym.envs.action_modes import action_space, make_action_mode, validate_action
 from odquad_gym.envs.env_config import CONTROL_RATE_HZ, load_env_config
-from odquad_gym.envs.observation import default_layout, observation_values
+from odquad_gym.envs.observation import default_layout
 from odquad_gym.envs.rendering import RENDERERS
-from odquad_gym.envs.reward import REWARD_TERMS, RewardFunction, TrueErrors, termination_reason
-from odquad_gym.fast.closed_loop import build_loop
+from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
+from odquad_gym.envs.step_kernel import HELD, H
+from odquad_gym.fast.closed_loop import ReferenceSampler, build_loop
 from odquad_gym.faults import FaultInjector
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import PlantInstabilityError
-from odquad_gym.rotations import wrap_angle
 from odquad_gym.tasks import TASKS
-from odquad_gym.trajectories import Hover, evaluate
+from odquad_gym.trajectories import Hover
 
 VEHICLE_BODIES = ("platform", "mobile_frame", "rotor_frame")
 
@@ -225,14 +226,16 @@ class ODQuadEnv(gym.Env):
         clip = self.layout.clip
         self.observation_space = spaces.Box(-clip, clip, (self.layout.size,), np.float32)
         self.action_space = action_space()
-        self.reward_function = RewardFunction(self.config, self.params)
+        self.step_constants = step_kernel.step_constants(self.config, self.params, self.layout, lower, upper)
         self.policy_rate_hz = self.config["policy_rate_hz"]
         self.control_steps_per_action = CONTROL_RATE_HZ // self.policy_rate_hz
         self.episode_duration = self.task.duration(self.config)
         self.max_episode_steps = max(1, round(self.episode_duration * self.policy_rate_hz))
         self.metadata = {**type(self).metadata, "render_fps": self.policy_rate_hz}
         self._hover_command = self.params.hover_command
-        self._command_low, self._command_width = lower, upper - lower
+        # what the observation and info hold between steps (step_kernel.HELD); a vector env
+        # points it at its row of the batch
+        self.held = np.zeros(HELD.size)
         self._vehicle_geoms = vehicle_collision_geoms(self.plant)
         self._renderer = None
         self.episode = None  # EpisodeSetup of the current episode, after reset()
@@ -267,18 +270,28 @@ class ODQuadEnv(gym.Env):
         self.episode = setup
         self._failed = ""
         self._steps = 0
-        self._previous_action = np.zeros(6)
+        self._lookahead = ReferenceSampler(setup.trajectory, self.plant.timestep, self.config["lookahead"])
+        held = self.held
+        held[:] = 0.0
         # the gimbal angles that point the thrust up at the initial attitude, which is
         # where the controller's joint-reference filter starts at the first step
-        self._joint_reference = setup.initial_q[6:8].copy()
-        self._baseline = self._hover_command.copy()
-        self._applied = self._hover_command.copy()
-        self._saturation = np.zeros(6)
-        self._wrench_observed = loop.wrench_estimate
-        reference = evaluate(loop.trajectory, loop.time)
-        ahead = evaluate(loop.trajectory, loop.time + self.config["lookahead"])
-        observation = self._observation(reference, ahead)
-        return observation, self._info(self._true_errors(reference), dict.fromkeys(REWARD_TERMS, 0.0), "")
+        HELD.view(held, "JOINT_REFERENCE")[:] = setup.initial_q[6:8]
+        HELD.view(held, "BASELINE")[:] = self._hover_command
+        HELD.view(held, "APPLIED")[:] = self._hover_command
+        HELD.view(held, "WRENCH")[:] = loop.wrench_estimate
+        reference, ahead = self._references()
+        observation = np.empty(self.layout.size, dtype=np.float32)
+        step_kernel.write_observation(
+            loop.state, held, reference, ahead, self.step_constants, np.empty(self.layout.size), observation
+        )
+        errors = np.zeros(step_kernel.ERRORS.size)
+        step_kernel.true_errors(self.plant.data.qpos, self.plant.data.qvel, held, reference, errors)
+        return observation, self._info(errors, dict.fromkeys(REWARD_TERMS, 0.0), "")
+
+    def _references(self) -> tuple[np.ndarray, np.ndarray]:
+        """The reference row now and at the look-ahead (the trajectory-output order)."""
+        time = self.loop.time
+        return self.loop.reference_row(), self._lookahead.rows(time, 1, advance=False)[0]
 
     def step(self, action):
         if self.episode is None:
@@ -286,22 +299,17 @@ class ODQuadEnv(gym.Env):
         if self._failed:
             raise RuntimeError(f"ODQuadEnv: the episode cannot continue ({self._failed}); call reset()")
         action = validate_action(action)
-        arguments = self.action_mode.loop_arguments(action)
+        mode, policy_input = self.begin_period(action)
         loop = self.loop
-        # plant-side changes of this policy period, in the MuJoCo model/data, before the loop runs
-        self._faults.update(loop.time)
-        self._gust_on = self.episode.wind.gust_active(loop.time)
-        self.plant.set_platform_disturbance(self.episode.wind.force(loop.time))
-        reason = ""
+        failed = False
         try:
             try:
-                period = loop.run(self.control_steps_per_action, **arguments)
+                period = loop.run_input(self.control_steps_per_action, mode, policy_input)
             except PlantInstabilityError as error:
-                reason = "plant_instability"
+                failed = True
                 self._failed = f"plant instability: {error}"
                 period = loop.last_period
-            reference = evaluate(loop.trajectory, loop.time)
-            ahead = evaluate(loop.trajectory, loop.time + self.config["lookahead"])
+            reference, ahead = self._references()
         except BaseException as error:
             # A trajectory callable returned a bad value (ValueError) or raised anything
             # else (its own bug, KeyboardInterrupt) during the period or the look-ahead:
@@ -312,25 +320,36 @@ class ODQuadEnv(gym.Env):
             if isinstance(error, ValueError):
                 raise ValueError(f"ODQuadEnv.step at t={loop.time:.3f} s: {error}; call reset()") from error
             raise
-        if period.steps:
-            self._baseline, self._applied = period.baseline.copy(), period.applied.copy()
-            self._wrench_observed = period.wrench_mean.copy()
-        self._saturation = period.saturation.copy()
-        self._joint_reference = loop.joint_reference.copy()
-        errors = self._true_errors(reference)
-        reason = reason or termination_reason(errors, self.config)
+        one = np.ones(1, dtype=bool)
+        observation = np.empty((1, self.layout.size), dtype=np.float32)
+        terms = np.empty((1, len(REWARD_TERMS)))
+        errors = np.empty((1, step_kernel.ERRORS.size))
+        codes = np.zeros(1, dtype=np.int64)
+        data = self.plant.data
+        step_kernel.finish_steps(
+            data.qpos[None], data.qvel[None], loop.state[None], self.held[None], np.array([period.steps]),
+            np.array([failed]), one, reference[None], ahead[None], action[None],
+            np.array([self._vehicle_in_contact()]), self.step_constants, observation, terms, errors, codes,
+        )  # fmt: skip
+        reason = TERMINATION_REASONS[codes[0] - 1] if codes[0] else ""
         terminated = bool(reason)
-        mean_applied = period.applied_mean if period.steps else self._applied
-        terms = self.reward_function.terms(errors, mean_applied, action, self._previous_action, terminated)
-        reward = float(sum(terms.values()))
+        reward_terms = dict(zip(REWARD_TERMS, terms[0].tolist()))
+        reward = float(sum(reward_terms.values()))
         self._steps += 1
         truncated = not terminated and self._steps >= self.max_episode_steps
-        self._previous_action = action
-        observation = self._observation(reference, ahead)
-        info = self._info(errors, terms, reason)
+        info = self._info(errors[0], reward_terms, reason)
         if self.render_mode == "human":
             self.render()
-        return observation, reward, terminated, truncated, info
+        return observation[0], reward, terminated, truncated, info
+
+    def begin_period(self, action: np.ndarray) -> tuple[int, np.ndarray]:
+        """The plant-side changes of this policy period (faults, wind), made in the MuJoCo model/data
+        before the loop runs; returns the loop's (mode, input) for the validated ``action``."""
+        time = self.loop.time
+        self._faults.update(time)
+        self._gust_on = self.episode.wind.gust_active(time)
+        self.plant.set_platform_disturbance(self.episode.wind.force(time))
+        return self.action_mode.loop_input(action)
 
     def render(self):
         if self.render_mode is None:
@@ -355,29 +374,9 @@ class ODQuadEnv(gym.Env):
         return state
 
     # -------------------------------------------------------------- helpers
-    def _true_errors(self, reference) -> TrueErrors:
-        q = self.plant.positions()
-        return TrueErrors(
-            position=reference.position - q[0:3],
-            attitude=wrap_angle(reference.attitude - q[3:6]),
-            joint=self._joint_reference - q[6:8],
-            height=float(q[2]),
-            finite=bool(np.isfinite(q).all() and np.isfinite(self.plant.data.qvel).all()),
-            collision=self._vehicle_in_contact(),
-        )
-
     def _vehicle_in_contact(self) -> bool:
         data = self.plant.data
         return bool(data.ncon and self._vehicle_geoms[data.contact.geom[: data.ncon]].any())
-
-    def _observation(self, reference, ahead) -> np.ndarray:
-        loop = self.loop
-        baseline = 2.0 * (self._baseline - self._command_low) / self._command_width - 1.0
-        values = observation_values(
-            loop.measurement, reference, ahead, self._joint_reference, self._wrench_observed,
-            baseline, self._previous_action,
-        )
-        return self.layout.pack(values)
 
     def _active_faults(self) -> dict:
         faults = self._faults.info()
@@ -386,16 +385,18 @@ class ODQuadEnv(gym.Env):
             faults["gust"] = {"force": float(np.linalg.norm(wind.gust)), "start": wind.gust_start, "end": wind.gust_end}
         return faults
 
-    def _info(self, errors: TrueErrors, terms: dict, reason: str) -> dict:
+    def _info(self, errors: np.ndarray, terms: dict, reason: str) -> dict:
+        """The step's info from the true errors (``step_kernel.ERRORS`` row) and the held values."""
+        held = self.held
         return {
-            "pos_error": errors.position.copy(),
-            "att_error": errors.attitude.copy(),
-            "joint_error": errors.joint.copy(),
+            "pos_error": step_kernel.ERRORS.view(errors, "POSITION").copy(),
+            "att_error": step_kernel.ERRORS.view(errors, "ATTITUDE").copy(),
+            "joint_error": step_kernel.ERRORS.view(errors, "JOINT").copy(),
             "wrench_true": self.plant.contact_wrench(),
-            "wrench_estimate": self.loop.wrench_estimate.copy(),
-            "baseline_action": self._baseline.copy(),
-            "applied_action": self._applied.copy(),
-            "baseline_saturation": self._saturation.copy(),
+            "wrench_estimate": self.loop.wrench_estimate,
+            "baseline_action": held[H.BASELINE : H.BASELINE + 6].copy(),
+            "applied_action": held[H.APPLIED : H.APPLIED + 6].copy(),
+            "baseline_saturation": held[H.SATURATION : H.SATURATION + 6].copy(),
             "time": float(self.loop.time),
             "reward_terms": terms,
             "termination_reason": reason,

@@ -94,6 +94,10 @@ TERMINATION_CHECKS: tuple[TerminationCheck, ...] = (
 )
 
 
+# every reason an episode can end with: the plant's own warning first, then the checks
+TERMINATION_REASONS = ("plant_instability", *(reason for reason, _ in TERMINATION_CHECKS))
+
+
 def termination_reason(errors: TrueErrors, config: dict) -> str:
     """The first check that holds, or ``""``."""
     for reason, check in TERMINATION_CHECKS:

@@ -32,6 +32,52 @@ from odquad_gym.trajectories import Hover, Reference, evaluate, sample
 REFERENCE_CHUNK = 1000  # control steps of reference sampled at once (1 s)
 
 
+class ReferenceSampler:
+    """Reference rows (the trajectory-output order, :data:`loop_kernels.REFERENCE_WIDTH`) on the
+    control-step grid from a time on, sampled ``REFERENCE_CHUNK`` steps at a time.
+
+    The grid times are running sums of the control period (``np.add.accumulate``), the
+    same sums as the loop's own clock, so a row is the reference at exactly the time the
+    loop reaches; ``offset`` shifts every time (the observation's look-ahead). A plain
+    callable (no vectorised ``sample``) is validated call by call: only the rows asked
+    for are sampled, so a bad value raises at the policy step that meets it.
+    """
+
+    def __init__(self, trajectory, period: float, offset: float = 0.0) -> None:
+        self.trajectory = trajectory
+        self.period = float(period)
+        self.offset = float(offset)
+        self._vectorized = callable(getattr(trajectory, "sample", None))
+        self._times = np.empty(0)
+        self._rows = np.empty((0, kernels.REFERENCE_WIDTH))
+        self._cursor = 0
+
+    def rows(self, time: float, n_steps: int, advance: bool = True) -> np.ndarray:
+        """The rows at ``time``, ``time + period``, ... (``n_steps`` of them, plus ``offset``)."""
+        start = self._locate(time)
+        stop = start + n_steps
+        if start < 0 or stop > len(self._times):
+            count = max(n_steps, REFERENCE_CHUNK) if self._vectorized else n_steps
+            increments = np.full(count, self.period)
+            increments[0] = time
+            self._times = np.add.accumulate(increments)
+            sample_times = self._times + self.offset if self.offset else self._times
+            self._rows = np.ascontiguousarray(np.hstack(sample(self.trajectory, sample_times)))
+            start, stop = 0, n_steps
+        self._cursor = stop if advance else start
+        return self._rows[start:stop]
+
+    def _locate(self, time: float) -> int:
+        """The index of ``time`` on the sampled grid (the cursor, or the step the clock has moved
+        on to since), or -1."""
+        times = self._times
+        if not len(times):
+            return -1
+        cursor = min(self._cursor, len(times) - 1)
+        index = cursor + round((time - times[cursor]) / self.period)
+        return index if 0 <= index < len(times) and times[index] == time else -1
+
+
 def loop_constants(plant: ODQuadPlant, controller: TwoLoopController, observer: MomentumObserver, sensor: SensorModel) -> np.ndarray:
     """The constant vector of :mod:`loop_kernels` from the reference parts' configuration."""
     return kernels.CONSTANTS.pack(kernels.LoopParts(plant, controller, observer, sensor))
@@ -64,10 +110,10 @@ class FastClosedLoop:
         self.model = controller.model
         self.controller_config = controller.config
         self.sensor = sensor
+        self.control_period = plant.timestep
         self.trajectory = trajectory  # the setter clears the cached reference
         self.grasp_rule = grasp_rule
         self.physics_substeps = 1
-        self.control_period = plant.timestep
         self.constants = loop_constants(plant, controller, observer, sensor)
         self.packed_params = pack_params(controller.params)
         self.state = np.zeros(kernels.STATE.size)
@@ -126,9 +172,7 @@ class FastClosedLoop:
     @trajectory.setter
     def trajectory(self, trajectory) -> None:
         self._trajectory = trajectory
-        self._reference_times = np.empty(0)
-        self._reference_rows = np.empty((0, kernels.REFERENCE_WIDTH))
-        self._reference_cursor = 0
+        self._sampler = ReferenceSampler(trajectory, self.control_period)
 
     @property
     def actuator_lower(self) -> np.ndarray:
@@ -209,21 +253,12 @@ class FastClosedLoop:
         return self.measurement
 
     def _references(self, n_steps: int) -> np.ndarray:
-        """Reference rows of the next ``n_steps`` steps, sampled REFERENCE_CHUNK steps at a time."""
-        start, stop = self._reference_cursor, self._reference_cursor + n_steps
-        if stop > len(self._reference_times) or self._reference_times[start] != self.time:
-            # a plain callable is validated call by call: sample only this period, so that a
-            # bad value raises at the policy step that meets it
-            vectorized = callable(getattr(self._trajectory, "sample", None))
-            count = max(n_steps, REFERENCE_CHUNK) if vectorized else n_steps
-            increments = np.full(count, self.control_period)
-            increments[0] = self.time
-            # add.accumulate adds in order: the same sums as the loop's running time
-            self._reference_times = np.add.accumulate(increments)
-            self._reference_rows = np.ascontiguousarray(np.hstack(sample(self.trajectory, self._reference_times)))
-            start, stop = 0, n_steps
-        self._reference_cursor = stop
-        return self._reference_rows[start:stop]
+        """Reference rows of the next ``n_steps`` steps."""
+        return self._sampler.rows(self.time, n_steps)
+
+    def reference_row(self) -> np.ndarray:
+        """The reference row at the loop's current time (after a period: the next period's first row)."""
+        return self._sampler.rows(self.time, 1, advance=False)[0]
 
     def run(
         self, n_steps: int, correction: np.ndarray | None = None, command: np.ndarray | None = None
@@ -234,11 +269,14 @@ class FastClosedLoop:
         completed steps' mean command and the failing step's baseline and applied command.
         """
         if command is not None:
-            mode, policy_input = kernels.MODE_COMMAND, np.ascontiguousarray(command, dtype=float)
-        elif correction is not None:
-            mode, policy_input = kernels.MODE_CORRECTION, np.ascontiguousarray(correction, dtype=float)
-        else:
-            mode, policy_input = kernels.MODE_BASELINE, self._zero_input
+            return self.run_input(n_steps, kernels.MODE_COMMAND, command)
+        if correction is not None:
+            return self.run_input(n_steps, kernels.MODE_CORRECTION, correction)
+        return self.run_input(n_steps, kernels.MODE_BASELINE, self._zero_input)
+
+    def run_input(self, n_steps: int, mode: int, policy_input: np.ndarray) -> PeriodSummary:
+        """:meth:`run` with the input as (``loop_kernels.MODE_*``, 6 values)."""
+        policy_input = np.ascontiguousarray(policy_input, dtype=float)
         references = self._references(n_steps)
         noise = self._noise(n_steps)
         s = self.state

@@ -31,7 +31,7 @@ from __future__ import annotations
 from math import asin, atan2, cos, pi, sin, sqrt
 from typing import Any, NamedTuple
 
-from numba import njit
+from numba import njit, prange
 
 from odquad_gym.closed_loop import rotor_lag_estimate
 from odquad_gym.fast.layout import Field, Layout
@@ -45,6 +45,7 @@ from odquad_gym.fast.model_kernels import (
     gravity_vector_into,
     mass_matrix_into,
 )
+from odquad_gym.fast.mujoco_c import P, physics_views
 
 # ------------------------------------------------------------ state layout
 # What the kernels keep between calls; FastClosedLoop zeroes it at reset.
@@ -228,9 +229,8 @@ def _solve_symmetric_positive(matrix, rhs, n, out):
 
 
 @njit(cache=True, fastmath=False)
-def measure(qpos, qvel, noise, constants, state):
-    """SensorModel.measure on MuJoCo's vehicle qpos/qvel, with one row of standard normals."""
-    # true RPY from the free joint's quaternion, as quat_to_rpy (normalized first)
+def true_attitude(qpos):
+    """True RPY from the free joint's quaternion, as quat_to_rpy (normalized first)."""
     w, x, y, z = qpos[3], qpos[4], qpos[5], qpos[6]
     norm = sqrt(w * w + x * x + y * y + z * z)
     w, x, y, z = w / norm, x / norm, y / norm, z / norm
@@ -239,7 +239,13 @@ def measure(qpos, qvel, noise, constants, state):
     r22 = 1.0 - 2.0 * (x * x + y * y)
     r10 = 2.0 * (x * y + w * z)
     r00 = 1.0 - 2.0 * (y * y + z * z)
-    true_rpy = (atan2(r21, r22), -asin(_clip(r20, -1.0, 1.0)), atan2(r10, r00))
+    return atan2(r21, r22), -asin(_clip(r20, -1.0, 1.0)), atan2(r10, r00)
+
+
+@njit(cache=True, fastmath=False)
+def measure(qpos, qvel, noise, constants, state):
+    """SensorModel.measure on MuJoCo's vehicle qpos/qvel, with one row of standard normals."""
+    true_rpy = true_attitude(qpos)
 
     sp, sa, sj = constants[K.NOISE_STD], constants[K.NOISE_STD + 1], constants[K.NOISE_STD + 2]
     sv, sw = constants[K.NOISE_STD + 3], constants[K.NOISE_STD + 4]
@@ -610,3 +616,29 @@ def run_steps(mj_step, model_address, data_address, start, n_steps, physics, noi
         if status != STATUS_OK:
             return status, k
     return STATUS_OK, last
+
+
+@njit(cache=True, fastmath=False, parallel=True, nogil=True)
+def run_batch(mj_step, pointers, start, n_steps, noise, references, policy_input, mode,
+              params, constants, state, work, scratch, indices, status, last_step):
+    """:func:`run_steps` of N loops at once, spread over the cores (each loop's data is its own;
+    MuJoCo's C ``mj_step`` runs without the GIL).
+
+    Loop e runs steps ``start[e]`` .. ``n_steps - 1`` (none when ``start[e] >= n_steps``),
+    computing the period's first control when ``start[e] == 0``; its arrays are row e of
+    the stacked buffers and of ``noise``/``references`` (N, n_steps, width), its MjData
+    the :data:`~odquad_gym.fast.mujoco_c.POINTERS` row e. Writes ``status[e]`` and
+    ``last_step[e]`` as :func:`run_steps` returns them.
+    """
+    for e in prange(pointers.shape[0]):
+        if start[e] >= n_steps:
+            continue
+        row = pointers[e]
+        physics = physics_views(row)
+        buffers = (params[e], constants[e], state[e], work[e], scratch[e], indices[e])
+        if start[e] == 0:
+            control(references[e, 0], policy_input[e], mode[e], buffers, physics[2])
+        result, k = run_steps(mj_step, row[P.MODEL], row[P.DATA], start[e], n_steps, physics, noise[e],
+                              references[e], policy_input[e], mode[e], buffers)
+        status[e] = result
+        last_step[e] = k

@@ -16,6 +16,11 @@ import os
 from functools import cache
 
 import mujoco
+import numpy as np
+from numba import carray, njit, types
+from numba.extending import intrinsic
+
+from odquad_gym.fast.layout import Field, Layout
 
 _LIBRARY_PATTERNS = ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll")
 
@@ -42,3 +47,76 @@ def addresses(model: mujoco.MjModel, data: mujoco.MjData) -> tuple[int, int] | N
         return int(model._address), int(data._address)
     except AttributeError:
         return None
+
+
+# ----------------------------------------------------------- compiled views of MjData
+# A batch of loops steps N MjData from one compiled call (odquad_gym.fast.batch): each
+# data's arrays are reached through their addresses, so the call needs no Python object.
+# The addresses are those of the NumPy views the bindings give (fixed for the data's
+# lifetime: MuJoCo allocates them once, in mj_makeData).
+POINTERS = Layout("pointers", [
+    Field("MODEL", doc="mjModel*"),
+    Field("DATA", doc="mjData*"),
+    Field("QPOS", doc="d->qpos"),
+    Field("QVEL", doc="d->qvel"),
+    Field("CTRL", doc="d->ctrl"),
+    Field("WARNINGS", doc="&d->warning[0].number"),
+    Field("SITE_XPOS", doc="d->site_xpos"),
+    Field("NQ"),
+    Field("NV"),
+    Field("NU"),
+    Field("NWARNING", doc="mjNWARNING"),
+    Field("WARNING_STRIDE", doc="mjWarningStat size in ints"),
+    Field("NSITE"),
+])
+P = POINTERS.at
+
+
+def pointer_row(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray | None:
+    """The :data:`POINTERS` row of one model and data, or None where the addresses are unavailable."""
+    pointers = addresses(model, data)
+    if pointers is None:
+        return None
+    warnings = data.warning.number
+    row = np.zeros(POINTERS.size, dtype=np.int64)
+    row[P.MODEL], row[P.DATA] = pointers
+    row[P.QPOS], row[P.QVEL], row[P.CTRL] = data.qpos.ctypes.data, data.qvel.ctypes.data, data.ctrl.ctypes.data
+    row[P.WARNINGS] = warnings.ctypes.data
+    row[P.SITE_XPOS] = data.site_xpos.ctypes.data
+    row[P.NQ], row[P.NV], row[P.NU], row[P.NSITE] = model.nq, model.nv, model.nu, model.nsite
+    row[P.NWARNING] = warnings.shape[0]
+    row[P.WARNING_STRIDE] = warnings.strides[0] // warnings.itemsize
+    return row
+
+
+@intrinsic
+def _float64_pointer(typingctx, address):
+    signature = types.CPointer(types.float64)(types.int64)
+
+    def codegen(context, builder, sig, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+    return signature, codegen
+
+
+@intrinsic
+def _int32_pointer(typingctx, address):
+    signature = types.CPointer(types.int32)(types.int64)
+
+    def codegen(context, builder, sig, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int32)))
+
+    return signature, codegen
+
+
+@njit(cache=True)
+def physics_views(row):
+    """(qpos, qvel, ctrl, warning counts, site_xpos) of the data of one :data:`POINTERS` row,
+    the same views as the bindings' ``data.qpos`` ... ``data.warning.number``, ``data.site_xpos``."""
+    qpos = carray(_float64_pointer(row[P.QPOS]), row[P.NQ])
+    qvel = carray(_float64_pointer(row[P.QVEL]), row[P.NV])
+    ctrl = carray(_float64_pointer(row[P.CTRL]), row[P.NU])
+    stride = row[P.WARNING_STRIDE]
+    counts = carray(_int32_pointer(row[P.WARNINGS]), (row[P.NWARNING] - 1) * stride + 1)[::stride]
+    site_xpos = carray(_float64_pointer(row[P.SITE_XPOS]), (row[P.NSITE], 3))
+    return qpos, qvel, ctrl, counts, site_xpos

@@ -16,6 +16,7 @@ from dataclasses import replace
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant.mjcf import (
@@ -39,9 +40,25 @@ _QVEL_JOINTS = slice(6, 8)
 VEHICLE_DOFS = 8
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b of two 3-vectors (np.cross costs ~20 us of argument handling per call)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+@njit(cache=True)
+def _weld_wrench(efc_type, efc_id, efc_j, efc_force, nefc, nv, weld_id, equality, xmat, contact_offset, wrench):
+    """ODQuadPlant.contact_wrench from the constraint rows of the weld: the generalized force
+    J^T f on the platform's free joint, its moment moved from the origin to the gripper point
+    (world frame); leaves ``wrench`` zero when the weld has no rows."""
+    generalized = np.zeros(6)
+    for row in range(nefc):
+        if efc_type[row] != equality or efc_id[row] != weld_id:
+            continue
+        for j in range(6):
+            generalized[j] += efc_j[row * nv + j] * efc_force[row]
+    rotation = xmat.reshape(3, 3)
+    force = generalized[0:3]
+    moment = rotation @ generalized[3:6]
+    lever = rotation @ contact_offset
+    wrench[0:3] = force
+    wrench[3] = moment[0] - (lever[1] * force[2] - lever[2] * force[1])
+    wrench[4] = moment[1] - (lever[2] * force[0] - lever[0] * force[2])
+    wrench[5] = moment[2] - (lever[0] * force[1] - lever[1] * force[0])
 
 
 class PlantInstabilityError(RuntimeError):
@@ -351,19 +368,13 @@ class ODQuadPlant:
         if not self.grasped:
             return wrench
         mujoco.mj_forward(self.model, self.data)
-        rows = (self.data.efc_type == mujoco.mjtConstraint.mjCNSTR_EQUALITY) & (self.data.efc_id == self._weld_id)
-        if not np.any(rows[: self.data.nefc]):
-            return wrench
-        nefc = self.data.nefc
+        data = self.data
         # jacobian="dense" in the scene: efc_J is a flat nefc x nv array
-        jac = self.data.efc_J[: nefc * self.model.nv].reshape(nefc, self.model.nv)[rows[:nefc]]
-        generalized = jac.T @ self.data.efc_force[:nefc][rows[:nefc]]
-        rotation = self.data.xmat[self._platform_id].reshape(3, 3)
-        force = generalized[_QVEL_LIN]
-        moment_about_origin = rotation @ generalized[_QVEL_ANG]
-        lever = rotation @ self.params.contact_offset
-        wrench[0:3] = force
-        wrench[3:6] = moment_about_origin - _cross(lever, force)
+        _weld_wrench(
+            data.efc_type, data.efc_id, data.efc_J, data.efc_force, data.nefc, self.model.nv, self._weld_id,
+            int(mujoco.mjtConstraint.mjCNSTR_EQUALITY), data.xmat[self._platform_id], self.params.contact_offset,
+            wrench,
+        )  # fmt: skip
         return wrench
 
     def _require_object(self) -> None:
