@@ -5,6 +5,7 @@ loaded only when an env is made)::
 
     import gymnasium as gym, odquad_gym
     env = gym.make("ODQuad-Hover-v0", action_mode="residual")
+    envs = gym.make_vec("ODQuad-Hover-v0", num_envs=16)   # odquad_gym.vector: one compiled call per step
 
 See ``odquad_gym.envs.odquad_env.ODQuadEnv`` for the action, observation, reward and
 episode definitions, and ``configs/env/*.yaml`` for the configuration keys.
@@ -25,6 +26,7 @@ if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.env
 from gymnasium.envs.registration import register, registry
 
 ENTRY_POINT = "odquad_gym.envs.odquad_env:ODQuadEnv"
+VECTOR_ENTRY_POINT = "odquad_gym.vector:ODQuadVectorEnv"  # gym.make_vec(id, num_envs=N)
 POLICY_RATE_HZ = 50  # default policy rate of configs/env/*.yaml
 
 # id -> (task, default episode duration in s); max_episode_steps = duration * policy rate.
@@ -40,6 +42,7 @@ for _env_id, (_task, _duration) in ENVIRONMENTS.items():
         register(
             id=_env_id,
             entry_point=ENTRY_POINT,
+            vector_entry_point=VECTOR_ENTRY_POINT,
             kwargs={"task": _task},
             max_episode_steps=round(_duration * POLICY_RATE_HZ),
         )

@@ -204,6 +204,7 @@ class ODQuadEnv(gym.Env):
         if render_mode is not None:
             RENDERERS[render_mode].check_available()
         self.task = TASKS[task]()
+        self.task_name = task
         self.config = load_env_config(task, self.task.schema, overrides, where=f"ODQuad {task!r}")
         self.task.check_config(self.config)
         self.user_trajectory = trajectory

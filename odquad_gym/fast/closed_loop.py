@@ -30,6 +30,7 @@ from odquad_gym.sensors import FAULT_DRAWS, Measurement, SensorModel, SensorNois
 from odquad_gym.trajectories import Hover, Reference, evaluate, sample
 
 REFERENCE_CHUNK = 1000  # control steps of reference sampled at once (1 s)
+NOISE_CHUNK = 1000  # control steps of sensor draws made at once
 
 
 class ReferenceSampler:
@@ -73,6 +74,8 @@ class ReferenceSampler:
         times = self._times
         if not len(times):
             return -1
+        if self._cursor < len(times) and times[self._cursor] == time:
+            return self._cursor
         cursor = min(self._cursor, len(times) - 1)
         index = cursor + round((time - times[cursor]) / self.period)
         return index if 0 <= index < len(times) and times[index] == time else -1
@@ -132,6 +135,7 @@ class FastClosedLoop:
         self.grasp_time: float | None = None
         self.last_period = PeriodSummary(0, np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6))
         self._c_stepping_requested = c_stepping
+        self._noise_rows = np.empty((0, kernels.NOISE_WIDTH))
         self._bind_views()
 
     def _bind_views(self) -> None:
@@ -212,17 +216,28 @@ class FastClosedLoop:
     def seed_sensor(self, seed: int) -> None:
         """Give the sensor model fresh generators (the env draws the seed per episode)."""
         self.sensor.reseed(seed)
+        self._noise_rows = np.empty((0, kernels.NOISE_WIDTH))
 
     def set_sensor_noise(self, noise: SensorNoise) -> None:
         """Change the noise levels and faults (e.g. per episode, before reset)."""
         self.sensor.set_noise(noise)
         kernels.CONSTANTS.fill(self.constants, self._parts, group="sensor")
+        self._noise_rows = np.empty((0, kernels.NOISE_WIDTH))  # the fault draws may have changed
 
     @property
     def sensor_noise(self) -> SensorNoise:
         return self.sensor.noise
 
     def _noise(self, n_steps: int) -> np.ndarray:
+        """The next ``n_steps`` rows of draws. Drawn NOISE_CHUNK rows ahead: a generator's stream
+        is the same drawn in one block or row by row, so the values are those of per-step draws."""
+        if len(self._noise_rows) < n_steps:
+            fresh = self._draw_noise(max(n_steps, NOISE_CHUNK) - len(self._noise_rows))
+            self._noise_rows = np.concatenate([self._noise_rows, fresh])
+        rows, self._noise_rows = self._noise_rows[:n_steps], self._noise_rows[n_steps:]
+        return rows
+
+    def _draw_noise(self, n_steps: int) -> np.ndarray:
         noise = np.empty((n_steps, kernels.NOISE_WIDTH))
         noise[:, : kernels.NORMAL_DRAWS] = self.sensor.rng.standard_normal((n_steps, kernels.NORMAL_DRAWS))
         if self.sensor.noise.has_faults:
