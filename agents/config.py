@@ -48,7 +48,7 @@ from odquad_gym.config import (
 DEFAULT_CONFIG = CONFIG_DIR / "ppo_residual_grasp.yaml"
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
-VEC_ENVS = ("dummy", "subproc")
+VEC_ENVS = ("batched", "dummy", "subproc")
 ACTION_MODES = ("residual", "full")
 POLICIES = ("MlpPolicy",)
 DEVICES = ("cpu", "auto", "cuda")

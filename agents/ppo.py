@@ -100,6 +100,21 @@ def env_factory(config: Mapping[str, Any]) -> EnvFactory:
 def make_vec_env(config: Mapping[str, Any], n_envs: int, vec_env: str, seed: int):
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
+    if vec_env == "batched":
+        from stable_baselines3.common.vec_env import VecMonitor
+
+        from agents.vec_env import BatchedVecEnv
+
+        try:
+            batched = BatchedVecEnv(
+                config["env_id"], n_envs, config["action_mode"], config["env_overrides"], config["max_episode_steps"]
+            )
+        except ValueError as error:
+            raise ValueError(f"env_overrides: {error}") from None
+        venv = VecMonitor(batched)
+        venv.seed(seed)  # env i's first reset uses seed + i
+        venv.action_space.seed(seed)
+        return venv
     factory = env_factory(config)
     if vec_env == "subproc" and n_envs > 1:
         venv = SubprocVecEnv([factory] * n_envs)

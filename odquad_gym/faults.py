@@ -115,6 +115,14 @@ class FaultInjector:
         if plan.object_mass is not None:
             self.active["heavy_object"] = {"mass": plan.object_mass}
 
+    @property
+    def pending(self) -> bool:
+        """True while a planned rotor or servo fault has not started yet."""
+        plan = self.plan
+        return (plan.rotor is not None and "rotor" not in self.active) or (
+            plan.servo is not None and "servo" not in self.active
+        )
+
     def update(self, time: float) -> None:
         """Start every fault whose onset is at or before ``time`` (s)."""
         plan = self.plan

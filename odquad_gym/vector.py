@@ -71,6 +71,9 @@ INFO_FIELDS: dict[str, tuple[tuple[int, ...], Any]] = {
     "applied_action": ((6,), np.float64), "baseline_saturation": ((6,), np.float64), "time": ((), np.float64),
     "termination_reason": ((), object), "grasped": ((), bool), "faults": ((), object),
 }
+_ARRAY_KEYS = tuple(key for key, (shape, _) in INFO_FIELDS.items() if shape)
+_SCALAR_KEYS = tuple(key for key, (shape, dtype) in INFO_FIELDS.items() if not shape and dtype is not object)
+_OBJECT_KEYS = tuple(key for key, (shape, dtype) in INFO_FIELDS.items() if dtype is object)
 AUTORESET_MODES = {mode.value: mode for mode in AutoresetMode}
 
 
@@ -313,11 +316,14 @@ class ODQuadVectorEnv(VectorEnv):
 
     def env_info(self, infos: dict[str, Any], e: int) -> dict[str, Any]:
         """Env e's info as the single env returns it, out of a batched info."""
-        info: dict[str, Any] = {}
-        for key, (shape, dtype) in INFO_FIELDS.items():
-            value = infos[key][e]
-            info[key] = value.copy() if shape else (value.item() if dtype is not object else value)
-        info["reward_terms"] = {name: float(infos["reward_terms"][name][e]) for name in REWARD_TERMS}
+        # every batched info is built afresh per step, so row views need no copy
+        info: dict[str, Any] = {key: infos[key][e] for key in _ARRAY_KEYS}
+        for key in _SCALAR_KEYS:
+            info[key] = infos[key][e].item()
+        for key in _OBJECT_KEYS:
+            info[key] = infos[key][e]
+        terms = infos["reward_terms"]
+        info["reward_terms"] = {name: float(terms[name][e]) for name in REWARD_TERMS}
         return info
 
     def __repr__(self) -> str:

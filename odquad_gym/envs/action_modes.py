@@ -69,7 +69,7 @@ class ResidualActionMode:
 
     def loop_input(self, action: np.ndarray) -> tuple[int, np.ndarray]:
         """The loop's (mode, input) for the whole policy period (``FastClosedLoop.run_input``)."""
-        if np.any(action):
+        if action.any():
             return MODE_CORRECTION, self.gain * action
         return MODE_BASELINE, np.zeros(ACTION_SIZE)
 

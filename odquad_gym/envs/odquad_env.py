@@ -268,6 +268,7 @@ class ODQuadEnv(gym.Env):
         self._faults = FaultInjector(self.plant, setup.faults)
         self._faults.update(loop.time)  # faults with onset 0 act from the first step
         self._gust_on = False
+        self._wind_applied = False
         self.episode = setup
         self._failed = ""
         self._steps = 0
@@ -347,9 +348,14 @@ class ODQuadEnv(gym.Env):
         """The plant-side changes of this policy period (faults, wind), made in the MuJoCo model/data
         before the loop runs; returns the loop's (mode, input) for the validated ``action``."""
         time = self.loop.time
-        self._faults.update(time)
-        self._gust_on = self.episode.wind.gust_active(time)
-        self.plant.set_platform_disturbance(self.episode.wind.force(time))
+        if self._faults.pending:
+            self._faults.update(time)
+        gust_on = self.episode.wind.gust_active(time)
+        if gust_on != self._gust_on or not self._wind_applied:
+            # the force only changes when the gust starts or ends (reset clears it in MjData)
+            self.plant.set_platform_disturbance(self.episode.wind.force(time))
+            self._wind_applied = True
+        self._gust_on = gust_on
         return self.action_mode.loop_input(action)
 
     def render(self):
