@@ -74,7 +74,7 @@ from agents import run_folder as rf
 from agents.baseline import BaselineAgent
 from agents.config import MAX_EPISODE_STEPS, MAX_SEED
 from odquad_gym.cli import ArgumentParser, fail, float_in, int_in, output_dir
-from odquad_gym.config import as_float, as_int, parse_yaml
+from odquad_gym.config import as_float, as_int, parse_yaml, quote
 from odquad_gym.outputs import timestamped
 
 ANALYTIC = "analytic"
@@ -110,6 +110,8 @@ AGENT_NAME_WIDTH = 36  # characters; longer run names are shortened in the middl
 
 REWARD_PREFIX = "reward_"  # the env config keys of the reward (configs/env/*.yaml, "--- reward")
 REWARD_SOURCES = ("run", "env")
+EVAL_VEC_ENVS = ("batched", "single")
+DEFAULT_EVAL_ENVS = 16  # episodes run at once on the vector env
 
 
 def reward_keys(overrides: Mapping[str, Any]) -> dict[str, Any]:
@@ -194,58 +196,123 @@ def _max(x: np.ndarray) -> float:
 def run_episode(env, agent, seed: int, skip_seconds: float = 0.0, trace: bool = False) -> EpisodeResult:
     """One episode of ``agent`` on ``env`` from ``env.reset(seed=seed)``; metrics as in the module docstring."""
     observation, info = env.reset(seed=seed)
-    dt = float(env.unwrapped.dt)
-    pos, att, joint, thrust, times = [], [], [], [], []
-    total, steps, terminated, reason = 0.0, 0, False, ""
+    record = _EpisodeRecord()
     while True:
         action, _ = agent.predict(observation, deterministic=True)
         observation, reward, terminated, truncated, info = env.step(np.asarray(action).reshape(-1))
-        total += float(reward)
-        steps += 1
-        times.append(info["time"])
-        pos.append(info["pos_error"])
-        att.append(info["att_error"])
-        joint.append(info["joint_error"])
-        thrust.append(float(np.sum(info["applied_action"][:4])))
+        record.add(float(reward), info["time"], info["pos_error"], info["att_error"], info["joint_error"],
+                   float(np.sum(info["applied_action"][:4])))
         if terminated or truncated:
             reason = info.get("termination_reason", "") if terminated else ""
-            break
-    times = np.asarray(times)
-    keep = times > skip_seconds + 1e-9
-    pos, att, joint = np.asarray(pos)[keep], np.asarray(att)[keep], np.asarray(joint)[keep]
-    pos_norm, att_norm, joint_norm = (np.linalg.norm(x, axis=1) if x.size else x for x in (pos, att, joint))
-    deg = np.degrees
-    return EpisodeResult(
-        seed=int(seed),
-        steps=steps,
-        duration_s=steps * dt,
-        success=not terminated,
-        termination_reason=reason or ("" if not terminated else "terminated"),
-        pos_rms_mm=1e3 * _rms(pos_norm),
-        pos_max_mm=1e3 * _max(pos_norm),
-        att_rms_deg=deg(_rms(att_norm)),
-        att_max_deg=deg(_max(att_norm)),
-        joint_rms_deg=deg(_rms(joint_norm)),
-        joint_max_deg=deg(_max(joint_norm)),
-        energy_Ns=float(np.sum(np.asarray(thrust)[keep]) * dt),
-        ret=total,
-        pos_axis_rms_mm=[1e3 * _rms(pos[:, i]) for i in range(3)] if pos.size else [],
-        att_axis_max_deg=[deg(_max(np.abs(att[:, i]))) for i in range(3)] if att.size else [],
-        trace={
-            "time": times[keep].tolist(),
-            "pos_error_mm": (1e3 * pos_norm).tolist(),
-            "att_error_deg": deg(att_norm).tolist(),
-        }
-        if trace
-        else None,
-    )
+            return record.result(seed, float(env.unwrapped.dt), terminated, reason, skip_seconds, trace)
+
+
+@dataclass
+class _EpisodeRecord:
+    """The per-step values an EpisodeResult is computed from."""
+
+    total: float = 0.0
+    times: list = field(default_factory=list)
+    pos: list = field(default_factory=list)
+    att: list = field(default_factory=list)
+    joint: list = field(default_factory=list)
+    thrust: list = field(default_factory=list)
+
+    def add(self, reward: float, time: float, pos, att, joint, thrust: float) -> None:
+        self.total += reward
+        self.times.append(time)
+        self.pos.append(pos)
+        self.att.append(att)
+        self.joint.append(joint)
+        self.thrust.append(thrust)
+
+    def result(self, seed: int, dt: float, terminated: bool, reason: str, skip_seconds: float,
+               trace: bool) -> EpisodeResult:
+        steps = len(self.times)
+        times = np.asarray(self.times)
+        keep = times > skip_seconds + 1e-9
+        pos, att, joint = (np.asarray(x).reshape(steps, -1)[keep] for x in (self.pos, self.att, self.joint))
+        pos_norm, att_norm, joint_norm = (np.linalg.norm(x, axis=1) if x.size else x for x in (pos, att, joint))
+        deg = np.degrees
+        return EpisodeResult(
+            seed=int(seed),
+            steps=steps,
+            duration_s=steps * dt,
+            success=not terminated,
+            termination_reason=reason or ("" if not terminated else "terminated"),
+            pos_rms_mm=1e3 * _rms(pos_norm),
+            pos_max_mm=1e3 * _max(pos_norm),
+            att_rms_deg=deg(_rms(att_norm)),
+            att_max_deg=deg(_max(att_norm)),
+            joint_rms_deg=deg(_rms(joint_norm)),
+            joint_max_deg=deg(_max(joint_norm)),
+            energy_Ns=float(np.sum(np.asarray(self.thrust)[keep]) * dt),
+            ret=self.total,
+            pos_axis_rms_mm=[1e3 * _rms(pos[:, i]) for i in range(3)] if pos.size else [],
+            att_axis_max_deg=[deg(_max(np.abs(att[:, i]))) for i in range(3)] if att.size else [],
+            trace={
+                "time": times[keep].tolist(),
+                "pos_error_mm": (1e3 * pos_norm).tolist(),
+                "att_error_deg": deg(att_norm).tolist(),
+            }
+            if trace
+            else None,
+        )
 
 
 def evaluate_agent(
     env, agent, episodes: int, seed: int, skip_seconds: float = 0.0, trace_first: bool = True
 ) -> list[EpisodeResult]:
-    """``episodes`` episodes with seeds ``seed + i``."""
+    """``episodes`` episodes with seeds ``seed + i``, one after another on ``env``."""
     return [run_episode(env, agent, seed + i, skip_seconds, trace=trace_first and i == 0) for i in range(episodes)]
+
+
+def evaluate_agent_batched(
+    vector_env, agent, episodes: int, seed: int, skip_seconds: float = 0.0, trace_first: bool = True
+) -> list[EpisodeResult]:
+    """The same episodes as :func:`evaluate_agent`, ``vector_env.num_envs`` at a time on an
+    :class:`odquad_gym.vector.ODQuadVectorEnv` (autoreset DISABLED): env e of a round runs the
+    episode of seed ``seed + i`` from its own reset, exactly as a single env would; the policy
+    acts on the whole batch of observations at once."""
+    n = vector_env.num_envs
+    dt = float(vector_env.envs[0].dt)
+    results: list[EpisodeResult] = []
+    for first in range(0, episodes, n):
+        seeds = [seed + i for i in range(first, min(first + n, episodes))]
+        observations, _ = vector_env.reset(seed=seeds + [seed + first] * (n - len(seeds)))
+        records = [_EpisodeRecord() for _ in seeds]
+        done = np.zeros(n, dtype=bool)
+        done[len(seeds):] = True  # padding envs of the last round: stepped, never recorded
+        ends: dict[int, tuple[bool, str]] = {}
+        while not done.all():
+            actions, _ = agent.predict(observations, deterministic=True)
+            observations, rewards, terminated, truncated, infos = vector_env.step(np.asarray(actions).reshape(n, -1))
+            thrust = infos["applied_action"][:, :4].sum(axis=1)
+            for e in np.flatnonzero(infos["_time"] & ~done):
+                records[e].add(float(rewards[e]), float(infos["time"][e]), infos["pos_error"][e],
+                               infos["att_error"][e], infos["joint_error"][e], float(thrust[e]))
+                if terminated[e] or truncated[e]:
+                    done[e] = True
+                    ends[e] = (bool(terminated[e]), str(infos["termination_reason"][e]) if terminated[e] else "")
+        for e, episode_seed in enumerate(seeds):
+            terminated_e, reason = ends[e]
+            trace = trace_first and first + e == 0
+            results.append(records[e].result(episode_seed, dt, terminated_e, reason, skip_seconds, trace))
+    return results
+
+
+def make_vector_env(env_id: str, action_mode: str, overrides: Mapping[str, Any], max_episode_steps: int | None,
+                    episodes: int, num_envs: int):
+    """The batched evaluation env: as many envs as make the rounds even (at most ``num_envs``)."""
+    import gymnasium as gym
+    from gymnasium.vector import AutoresetMode
+
+    rounds = -(-episodes // num_envs)
+    kwargs: dict[str, Any] = {"action_mode": action_mode, **dict(overrides)}
+    if max_episode_steps is not None:
+        kwargs["max_episode_steps"] = int(max_episode_steps)
+    return gym.make_vec(env_id, num_envs=-(-episodes // rounds), vectorization_mode="vector_entry_point",
+                        autoreset_mode=AutoresetMode.DISABLED, **kwargs)
 
 
 def summarize(results: Sequence[EpisodeResult]) -> dict[str, Any]:
@@ -323,8 +390,13 @@ def compare(
     stream=sys.stdout,
     trust_pickle: bool = False,
     reward: str = "run",
+    vec_env: str = "batched",
+    num_envs: int = DEFAULT_EVAL_ENVS,
 ) -> dict[str, Any]:
     """Run the analytic agents and every run on the same seeds; print the table; write outputs to ``out``.
+
+    ``vec_env``: "batched" runs ``num_envs`` episodes at a time on the vector env
+    (:func:`evaluate_agent_batched`), "single" one after another; the episodes are the same.
 
     ``reward`` ("run" or "env") picks the one reward all rows are scored with (module docstring).
 
@@ -334,6 +406,9 @@ def compare(
     """
     scenario = dict(overrides or {})
     episodes = as_int("episodes", episodes, 1)
+    num_envs = as_int("num_envs", num_envs, 1)
+    if vec_env not in EVAL_VEC_ENVS:
+        raise ValueError(f"vec_env: {quote(vec_env)} is not one of {list(EVAL_VEC_ENVS)}")
     skip_seconds = as_float("skip_seconds", skip_seconds, 0.0)
     manifests = [rf.read_manifest(path) for path in runs]
     if env_id is None:
@@ -394,7 +469,15 @@ def compare(
     try:
         for spec in specs:
             start = time.perf_counter()
-            results[spec.name] = evaluate_agent(envs[spec.name], spec.agent, episodes, seed, skip_seconds)
+            if vec_env == "batched":
+                vector = make_vector_env(env_id, spec.action_mode, spec.overrides, max_episode_steps, episodes,
+                                         num_envs)
+                try:
+                    results[spec.name] = evaluate_agent_batched(vector, spec.agent, episodes, seed, skip_seconds)
+                finally:
+                    vector.close()
+            else:
+                results[spec.name] = evaluate_agent(envs[spec.name], spec.agent, episodes, seed, skip_seconds)
             timings[spec.name] = time.perf_counter() - start
     finally:
         for env in envs.values():
@@ -609,6 +692,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="allow run folders without policy.pt: load their model.zip / vecnormalize.pkl, pickles that run "
         "code (only for folders you trust)",
     )
+    parser.add_argument("--vec-env", choices=EVAL_VEC_ENVS, default="batched",
+                        help="batched: NUM_ENVS episodes at a time on the vector env (default); single: one by one")
+    parser.add_argument("--num-envs", type=int_in(1, 256), default=DEFAULT_EVAL_ENVS,
+                        help=f"episodes run at once with --vec-env batched (default {DEFAULT_EVAL_ENVS})")
     parser.add_argument("--no-plots", action="store_true")
     return parser
 
@@ -641,6 +728,8 @@ def _episode_options(args: argparse.Namespace) -> dict:
         "plots": not args.no_plots,
         "trust_pickle": args.trust_pickle,
         "reward": args.reward,
+        "vec_env": args.vec_env,
+        "num_envs": args.num_envs,
     }
 
 

@@ -166,7 +166,8 @@ def make_eval_env(config: Mapping[str, Any]):
     """One in-process env for periodic evaluation; statistics frozen (synced from training), raw rewards."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    venv = make_vec_env(config, 1, "dummy", config["eval"]["seed"])
+    # the training env's kind, so that SB3 finds the same wrappers when it copies the statistics
+    venv = make_vec_env(config, 1, "batched" if config["vec_env"] == "batched" else "dummy", config["eval"]["seed"])
     norm = config["normalize"]
     if not (norm["obs"] or norm["reward"]):
         return venv

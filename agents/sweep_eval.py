@@ -130,6 +130,8 @@ def evaluate_sweep(
     trust_pickle: bool = False,
     reward: str = "run",
     stream=sys.stdout,
+    vec_env: str = "batched",
+    num_envs: int = 16,
 ) -> dict[str, Any]:
     """Evaluate every finished trial of the sweep in ``folder``; returns ``sweep_evaluation.json``'s content."""
     from agents.config import load_config
@@ -182,6 +184,8 @@ def evaluate_sweep(
             stream=stream,
             trust_pickle=trust_pickle,
             reward=reward,  # agents.evaluate's rule: one reward for every row of the config
+            vec_env=vec_env,
+            num_envs=num_envs,
         )
         by_run = {str(entry.get("run")): name for name, entry in comparison["agents"].items() if entry.get("run")}
         names = [by_run[str(run)] for run in runs]

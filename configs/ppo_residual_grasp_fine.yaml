@@ -17,9 +17,8 @@ max_episode_steps: null          # null: the registry's (2150); set it when env_
 # --- run
 seed: 0
 total_timesteps: 1000000         # overall target of the run (also the target of --resume)
-n_envs: 2
-vec_env: dummy                   # dummy (in-process) | subproc (one process per env); on 2 cores dummy
-                                 # measured 900 steps/s against 580 for subproc (IPC and a 3rd process)
+n_envs: 16
+vec_env: batched                 # batched: one compiled call steps every env (odquad_gym.vector); dummy | subproc: SB3's
 torch_threads: 1                 # torch.set_num_threads in the trainer; null keeps torch's default
 device: cpu                      # cpu | auto | cuda (a 64x64 MLP is faster on the CPU)
 verbose: 0                       # SB3 verbosity 0 | 1 | 2
@@ -41,7 +40,7 @@ comparison:                      # printed at the end: policy vs analytic contro
 # --- PPO hyperparameters (stable_baselines3.PPO)
 policy: MlpPolicy
 learning_rate: {type: linear, initial: 1.0e-4, final: 0.0}   # or a number; {type: constant, value: x}
-n_steps: 2048                    # per env; rollout = n_steps x n_envs = 4096 steps
+n_steps: 256                     # per env; rollout = n_steps x n_envs = 4096 steps
 batch_size: 512
 n_epochs: 10
 gamma: 0.99                      # 100-step (2 s) horizon at 50 Hz

@@ -12,8 +12,8 @@ max_episode_steps: null          # null: the registry's (500); set it when env_o
 # --- run
 seed: 0
 total_timesteps: 2048             # overall target of the run (also the target of --resume)
-n_envs: 2
-vec_env: dummy                   # subproc (one process per env) | dummy (in-process)
+n_envs: 8
+vec_env: batched                 # batched: one compiled call steps every env (odquad_gym.vector); dummy | subproc: SB3's
 torch_threads: 1                 # torch.set_num_threads in the trainer; null keeps torch's default
 device: cpu                      # cpu | auto | cuda (a 64x64 MLP is faster on the CPU)
 verbose: 0                       # SB3 verbosity 0 | 1 | 2
@@ -35,7 +35,7 @@ comparison:                      # printed at the end: policy vs analytic contro
 # --- PPO hyperparameters (stable_baselines3.PPO)
 policy: MlpPolicy
 learning_rate: 3.0e-4            # a number, {type: constant, value: x} or {type: linear, initial: x, final: y}
-n_steps: 128                     # per env; rollout = n_steps x n_envs = 256 steps
+n_steps: 32                      # per env; rollout = n_steps x n_envs = 256 steps
 batch_size: 64
 n_epochs: 4
 gamma: 0.99                      # 100-step (2 s) horizon at 50 Hz

@@ -34,8 +34,10 @@ step after an episode ended resets that env, ignores its action and returns its 
 observation, reward 0, not terminated or truncated. ``SAME_STEP`` (``autoreset_mode=``):
 the ending step returns the next episode's first observation; the last observation and
 info are in ``info["final_obs"]`` / ``info["final_info"]`` (masks ``"_final_obs"``,
-``"_final_info"``). ``DISABLED``: a finished env must be reset by ``reset(options=
-{"reset_mask": mask})``.
+``"_final_info"``). ``DISABLED``: a finished env is not stepped again (its action is
+ignored; it returns its last observation, reward 0, not terminated or truncated, and
+False in every info mask) until ``reset(options={"reset_mask": mask})`` resets it; the
+batched evaluation (``agents.evaluate``) runs one episode per env this way.
 
 **info** has every key of the single env, batched: arrays with the env axis first
 (``info["pos_error"]`` is (N, 3)), ``reward_terms`` a dict of (N,) arrays,
@@ -195,9 +197,8 @@ class ODQuadVectorEnv(VectorEnv):
         terminated = np.zeros(n, dtype=bool)
         truncated = np.zeros(n, dtype=bool)
         reset_now = self._needs_reset & (self.autoreset_mode == AutoresetMode.NEXT_STEP)
-        for e in np.flatnonzero(self._needs_reset & ~reset_now):
-            raise RuntimeError(f"ODQuadVectorEnv: env {e} finished its episode; reset it (autoreset_mode DISABLED)")
-        active = ~reset_now
+        # DISABLED: a finished env waits for reset(options={"reset_mask": ...}) and is not stepped
+        active = ~self._needs_reset
         modes = np.zeros(n, dtype=np.int64)
         inputs = np.zeros((n, ACTION_SIZE))
         for e in np.flatnonzero(active):
@@ -242,7 +243,10 @@ class ODQuadVectorEnv(VectorEnv):
                 observation, info = self.envs[e].reset()
                 observations[e] = self._observations[e] = observation
                 self._put_info(infos, info, int(e))
-        self._needs_reset = done.copy()
+        if self.autoreset_mode == AutoresetMode.DISABLED:
+            self._needs_reset |= done
+        else:
+            self._needs_reset = done.copy()
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             final_observations = np.zeros_like(observations)
             final_infos = self._blank_infos()

@@ -37,7 +37,7 @@ PPO_KEYS = (
     "policy", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda", "clip_range", "normalize_advantage",
     "ent_coef", "vf_coef", "max_grad_norm", "use_sde", "n_envs",
 )
-ZOO_STEPS = 2048  # one PPO rollout of the GraspTransport entry (n_steps 1024 x 2 envs)
+ZOO_STEPS = 2048  # one PPO rollout of the GraspTransport entry (n_steps 128 x 16 envs)
 
 
 def _environment(**changes: str) -> dict[str, str]:

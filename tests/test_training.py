@@ -34,7 +34,7 @@ torch.set_num_threads(1)
 SMALL = {
     "total_timesteps": 2048,
     "n_envs": 2,
-    "vec_env": "dummy",
+    "vec_env": "batched",
     "n_steps": 128,  # rollout 256 steps
     "batch_size": 64,
     "n_epochs": 2,
@@ -306,7 +306,7 @@ def wait_for_first_checkpoint(process: subprocess.Popen, run_dir: Path, timeout:
 @pytest.mark.parametrize(
     ("signum", "vec_env"),
     [
-        (signal.SIGINT, "dummy"),
+        (signal.SIGINT, "batched"),
         pytest.param(signal.SIGTERM, "dummy", marks=pytest.mark.slow),
         pytest.param(signal.SIGINT, "subproc", marks=pytest.mark.slow),
     ],

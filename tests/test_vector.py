@@ -211,3 +211,16 @@ def test_the_sb3_adapter_is_dummy_vec_env_of_the_single_envs():
     assert batched.get_attr("policy_rate_hz") == [50] * N
     batched.close()
     dummy.close()
+
+
+def test_the_batched_evaluation_runs_the_same_episodes_as_one_by_one():
+    import io
+
+    from agents.evaluate import compare
+
+    options = {"env_id": "ODQuad-Hover-v0", "episodes": 5, "seed": 3, "plots": False, "full_baseline": True,
+               "overrides": {"episode_duration": 2.0}}
+    single, batched = (compare([], stream=io.StringIO(), vec_env=mode, num_envs=2, **options)
+                       for mode in ("single", "batched"))
+    for name, entry in single["agents"].items():
+        assert entry["episodes"] == batched["agents"][name]["episodes"], name

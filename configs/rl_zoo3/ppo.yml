@@ -17,12 +17,12 @@ ODQuad-GraspTransport-v0:        # configs/ppo_residual_grasp.yaml
     reward_position_scale: 0.01    # m (env default 0.1): the controller's errors are mm
     reward_attitude_scale_deg: 1.0 # deg (env default 5)
     reward_joint_scale_deg: 1.0    # deg (env default 5)
-  n_envs: 2
+  n_envs: 16
   n_timesteps: !!float 2e5
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
   policy: MlpPolicy
   learning_rate: lin_3e-4
-  n_steps: 1024
+  n_steps: 128
   batch_size: 256
   n_epochs: 10
   gamma: 0.99
@@ -41,12 +41,12 @@ ODQuad-Track-v0:                 # configs/ppo_residual_track.yaml
     reward_position_scale: 0.01
     reward_attitude_scale_deg: 1.0
     reward_joint_scale_deg: 1.0
-  n_envs: 2
+  n_envs: 16
   n_timesteps: !!float 5e5
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
   policy: MlpPolicy
   learning_rate: lin_3e-4
-  n_steps: 1024
+  n_steps: 128
   batch_size: 256
   n_epochs: 10
   gamma: 0.99
@@ -63,12 +63,12 @@ ODQuad-Hover-v0:                 # configs/ppo_residual_hover.yaml (the smoke co
   env_kwargs:
     action_mode: residual
     episode_duration: 1.0          # s
-  n_envs: 2
+  n_envs: 8
   n_timesteps: 2048
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
   policy: MlpPolicy
   learning_rate: !!float 3e-4
-  n_steps: 128
+  n_steps: 32
   batch_size: 64
   n_epochs: 4
   gamma: 0.99
