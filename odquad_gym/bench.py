@@ -9,6 +9,11 @@ Measures on this machine, in one run, and prints a table (medians over repeats):
   controller, MuJoCo) on the grasp-transport case study for 60 simulated seconds;
 * ``env_steps_per_s``: one ``ODQuad-GraspTransport-v0``, residual mode, random actions;
 * ``vec_env_steps_per_s``: the fastest of the SB3 vectorized set-ups tried (named);
+* ``vector``: the batched vector env (``odquad_gym.vector``) per task at N = 1, 4, 16, 64, 256,
+  each beside its physics floor measured in the same run on the states it visits:
+  ``floor_steps_per_s`` = N policy steps over the time of the N x 20 bare ``mj_step`` calls
+  of one policy period, spread over the cores by the same threads (``floor_ideal_steps_per_s``:
+  one thread's ``mj_step`` x cores, the limit of perfect scaling);
 * ``compile_s``: Numba compile time of every kernel on a cold cache, and from the cache.
 
 Nothing here is a test: the machines are shared, so read the medians and the ratios.
@@ -31,17 +36,24 @@ from statistics import median
 from typing import Any
 
 import numpy as np
+from numba import njit, prange
 
 from odquad_gym.cli import ArgumentParser, output_file
 
 SIMULATED_SECONDS = 60.0
 ENV_ID = "ODQuad-GraspTransport-v0"
-SKIPPABLE = ("compile", "vec")  # the slow parts --skip can leave out
+SKIPPABLE = ("compile", "vec", "vector")  # the slow parts --skip can leave out
+VECTOR_TASKS = ("ODQuad-Hover-v0", "ODQuad-Track-v0", "ODQuad-GraspTransport-v0")
+VECTOR_SIZES = (1, 4, 16, 64, 256)
+FLOOR_EVERY = 10  # policy steps between two floor samples (copies of every env's MjData)
 TARGETS = {  # issue #6
     "closed_loop_rtf": ">= 100",
     "closed_loop_step_us": "<= 10",
     "env_steps_per_s": ">= 5000",
     "compile_s_cold": "<= 30",
+}
+VECTOR_TARGETS = {  # issue #12, N = 16
+    "ODQuad-Hover-v0": 20000, "ODQuad-Track-v0": 20000, "ODQuad-GraspTransport-v0": 10000,
 }
 
 
@@ -185,6 +197,102 @@ def vec_env_steps_per_s(steps: int) -> dict[str, Any]:
     return {"vec_env_steps_per_s": rates[best], "vec_env_setup": best, "vec_env_all": rates}
 
 
+@njit(parallel=True, nogil=True)
+def _bare_steps(mj_step, pointers, n_steps):
+    """``n_steps`` mj_step calls of every MjData in ``pointers`` (POINTERS rows), over the cores."""
+    for e in prange(pointers.shape[0]):
+        for _ in range(n_steps):
+            mj_step(pointers[e, 0], pointers[e, 1])
+
+
+@njit(nogil=True)
+def _bare_steps_one_thread(mj_step, pointers, n_steps):
+    for e in range(pointers.shape[0]):
+        for _ in range(n_steps):
+            mj_step(pointers[e, 0], pointers[e, 1])
+
+
+def _floor_sample(envs, n_steps: int) -> tuple[float, float]:
+    """Seconds for ``n_steps`` bare mj_step calls of copies of every env's MjData (the env's states
+    stay untouched): over the cores, then on one thread from the same states."""
+    import copy
+
+    from odquad_gym.fast.mujoco_c import c_mj_step, pointer_row
+
+    times = []
+    for kernel in (_bare_steps, _bare_steps_one_thread):
+        copies = [(env.plant.model, copy.copy(env.plant.data)) for env in envs]
+        rows = np.stack([pointer_row(model, data) for model, data in copies])
+        start = time.perf_counter()
+        kernel(c_mj_step(), rows, n_steps)
+        times.append(time.perf_counter() - start)
+    return times[0], times[1]
+
+
+def vector_env_rates(env_id: str, n: int, steps: int, repeats: int) -> dict[str, float]:
+    """The batched vector env's policy steps/s (residual, random actions, autoreset) and its floor."""
+    import gymnasium as gym
+
+    import odquad_gym  # noqa: F401 - registers the ids
+
+    vector = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", action_mode="residual")
+    vector.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1.0, 1.0, (steps, n, 6))
+    for action in actions[:5]:
+        vector.step(action)
+    _floor_sample(vector.envs, 1)  # compile
+    period = vector.control_steps_per_action
+    rates, parallel, single = [], [], []
+    for _ in range(repeats):
+        wall = 0.0
+        for k, action in enumerate(actions):
+            start = time.perf_counter()
+            vector.step(action)
+            wall += time.perf_counter() - start
+            if k % FLOOR_EVERY == 0:
+                over_cores, one_thread = _floor_sample(vector.envs, period)
+                parallel.append(over_cores)
+                single.append(one_thread)
+        rates.append(steps * n / wall)
+    vector.close()
+    cores = numba_threads()
+    floor = n / median(parallel)
+    ideal = cores * n / median(single)
+    rate = median(rates)
+    return {"steps_per_s": rate, "floor_steps_per_s": floor, "floor_ideal_steps_per_s": ideal,
+            "of_floor": rate / floor, "of_ideal_floor": rate / ideal,
+            "mj_step_us": 1e6 * median(single) / (n * period)}
+
+
+def numba_threads() -> int:
+    import numba
+
+    return numba.get_num_threads()
+
+
+def vector_table(steps: int, repeats: int, sizes: Sequence[int] = VECTOR_SIZES) -> dict[str, Any]:
+    results: dict[str, Any] = {}
+    for env_id in VECTOR_TASKS:
+        for n in sizes:
+            results[f"{env_id} N={n}"] = vector_env_rates(env_id, n, max(steps // n, 20), repeats)
+    return results
+
+
+def format_vector_table(rows: dict[str, Any]) -> str:
+    header = (f"{'vector env (policy steps/s)':<36} {'median':>9} {'floor':>9} {'of floor':>8} {'ideal':>9} "
+              f"{'of ideal':>8} {'target':>7}")
+    lines = [header, "-" * 92]
+    for name, row in rows.items():
+        env_id, size = name.split(" N=")
+        target = VECTOR_TARGETS.get(env_id) if size == "16" else None
+        lines.append(
+            f"{name:<36} {row['steps_per_s']:>9.0f} {row['floor_steps_per_s']:>9.0f} {row['of_floor']:>8.2f} "
+            f"{row['floor_ideal_steps_per_s']:>9.0f} {row['of_ideal_floor']:>8.2f} "
+            f"{('>= ' + str(target)) if target else '':>7}"
+        )
+    return "\n".join(lines)
+
+
 _WARM_UP = (
     "import time; t = time.perf_counter(); "
     "from odquad_gym.fast.closed_loop import warm_up; warm_up(); "
@@ -255,12 +363,19 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
     results["env_steps_per_s"] = env_steps_per_s(repeats, 200 if args.quick else 1000)
     if "vec" not in args.skip:
         results.update(vec_env_steps_per_s(100 if args.quick else 500))
+    if "vector" not in args.skip:
+        sizes = (1, 16) if args.quick else VECTOR_SIZES
+        results["vector"] = vector_table(400 if args.quick else 6400, 1 if args.quick else 3, sizes)
+        results["numba_threads"] = numba_threads()
     return results
 
 
 def report(results: dict[str, Any], json_path: Path | None, extra_rows: Sequence[tuple[str, str]] = ()) -> None:
     """Print the table; write the JSON (atomically) if asked."""
     print(format_table(results, extra_rows))
+    if "vector" in results:
+        print()
+        print(format_vector_table(results["vector"]))
     if json_path is not None:
         json_path.parent.mkdir(parents=True, exist_ok=True)
         temporary = json_path.with_suffix(json_path.suffix + ".tmp")

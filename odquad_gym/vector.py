@@ -76,6 +76,7 @@ INFO_FIELDS: dict[str, tuple[tuple[int, ...], Any]] = {
 _ARRAY_KEYS = tuple(key for key, (shape, _) in INFO_FIELDS.items() if shape)
 _SCALAR_KEYS = tuple(key for key, (shape, dtype) in INFO_FIELDS.items() if not shape and dtype is not object)
 _OBJECT_KEYS = tuple(key for key, (shape, dtype) in INFO_FIELDS.items() if dtype is object)
+_REASON_NAMES = np.array(["", *TERMINATION_REASONS], dtype=object)  # by termination code
 AUTORESET_MODES = {mode.value: mode for mode in AutoresetMode}
 
 
@@ -156,6 +157,8 @@ class ODQuadVectorEnv(VectorEnv):
         self._started = False
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._observations = np.zeros((self.num_envs, first.layout.size), dtype=np.float32)
+        self._episode_steps = np.zeros(self.num_envs, dtype=np.int64)  # policy steps of each env's episode
+        self._own_limits = np.array([env.max_episode_steps for env in self.envs], dtype=np.int64)
 
     # --------------------------------------------------------------- gym API
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
@@ -170,7 +173,7 @@ class ODQuadVectorEnv(VectorEnv):
         seeds = self._seeds(seed)
         infos = self._blank_infos()
         for e in np.flatnonzero(mask):
-            observation, info = self.envs[e].reset(seed=seeds[e])
+            observation, info = self._reset_env(int(e), seeds[e])
             self._observations[e] = observation
             self._put_info(infos, info, int(e))
             self._needs_reset[e] = False
@@ -194,8 +197,6 @@ class ODQuadVectorEnv(VectorEnv):
         actions = validate_actions(actions, self.num_envs)
         n = self.num_envs
         rewards = np.zeros(n)
-        terminated = np.zeros(n, dtype=bool)
-        truncated = np.zeros(n, dtype=bool)
         reset_now = self._needs_reset & (self.autoreset_mode == AutoresetMode.NEXT_STEP)
         # DISABLED: a finished env waits for reset(options={"reset_mask": ...}) and is not stepped
         active = ~self._needs_reset
@@ -225,22 +226,22 @@ class ODQuadVectorEnv(VectorEnv):
             qpos, qvel, self.batch.state, self.held, period.steps, period.failed, active, references, ahead, actions,
             collision, self.step_constants, self._observations, terms, errors, codes,
         )  # fmt: skip
-        reasons = np.full(n, "", dtype=object)
-        for e in np.flatnonzero(active):
-            env = self.envs[e]
-            reasons[e] = TERMINATION_REASONS[codes[e] - 1] if codes[e] else ""
-            terminated[e] = bool(codes[e])
-            rewards[e] = sum(terms[e].tolist())  # the single env's sum, in the same order
-            env._steps += 1
-            truncated[e] = (not terminated[e] and env._steps >= env.max_episode_steps) or (
-                self.time_limit is not None and env._steps >= self.time_limit
-            )
+        reasons = np.where(active, _REASON_NAMES[codes], "")
+        terminated = active & (codes != 0)
+        for i in range(len(REWARD_TERMS)):  # the single env's sum: term by term, in order
+            rewards += terms[:, i]
+        rewards[~active] = 0.0
+        self._episode_steps += active
+        truncated = active & (
+            (~terminated & (self._episode_steps >= self._own_limits))
+            | (self._episode_steps >= (self.time_limit or np.iinfo(np.int64).max))
+        )
         infos = self._step_infos(active, errors, terms, reasons)
         done = active & (terminated | truncated)
         observations = self._observations.copy()
         if reset_now.any():
             for e in np.flatnonzero(reset_now):
-                observation, info = self.envs[e].reset()
+                observation, info = self._reset_env(int(e))
                 observations[e] = self._observations[e] = observation
                 self._put_info(infos, info, int(e))
         if self.autoreset_mode == AutoresetMode.DISABLED:
@@ -253,13 +254,17 @@ class ODQuadVectorEnv(VectorEnv):
             for e in np.flatnonzero(done):
                 final_observations[e] = observations[e]
                 self._put_info(final_infos, self.env_info(infos, int(e)), int(e))
-                observation, info = self.envs[e].reset()
+                observation, info = self._reset_env(int(e))
                 observations[e] = self._observations[e] = observation
                 self._put_info(infos, info, int(e))
             infos["final_obs"], infos["_final_obs"] = final_observations, done.copy()
             infos["final_info"], infos["_final_info"] = final_infos, done.copy()
             self._needs_reset[:] = False
         return observations, rewards, terminated, truncated, infos
+
+    def _reset_env(self, e: int, seed: int | None = None):
+        self._episode_steps[e] = 0
+        return self.envs[e].reset(seed=seed)
 
     def close_extras(self, **kwargs: Any) -> None:
         for env in self.envs:

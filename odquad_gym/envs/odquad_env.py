@@ -293,7 +293,7 @@ class ODQuadEnv(gym.Env):
     def _references(self) -> tuple[np.ndarray, np.ndarray]:
         """The reference row now and at the look-ahead (the trajectory-output order)."""
         time = self.loop.time
-        return self.loop.reference_row(), self._lookahead.rows(time, 1, advance=False)[0]
+        return self.loop.reference_row(), self._lookahead.row(time)
 
     def step(self, action):
         if self.episode is None:

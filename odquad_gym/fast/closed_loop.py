@@ -68,6 +68,17 @@ class ReferenceSampler:
         self._cursor = stop if advance else start
         return self._rows[start:stop]
 
+    def row(self, time: float) -> np.ndarray:
+        """The row at ``time`` (:meth:`rows` of one, without advancing)."""
+        cursor = self._cursor
+        if cursor < len(self._times) and self._times[cursor] == time:
+            return self._rows[cursor]
+        index = self._locate(time)
+        if index >= 0:
+            self._cursor = index
+            return self._rows[index]
+        return self.rows(time, 1, advance=False)[0]
+
     def _locate(self, time: float) -> int:
         """The index of ``time`` on the sampled grid (the cursor, or the step the clock has moved
         on to since), or -1."""
@@ -273,7 +284,7 @@ class FastClosedLoop:
 
     def reference_row(self) -> np.ndarray:
         """The reference row at the loop's current time (after a period: the next period's first row)."""
-        return self._sampler.rows(self.time, 1, advance=False)[0]
+        return self._sampler.row(self.time)
 
     def run(
         self, n_steps: int, correction: np.ndarray | None = None, command: np.ndarray | None = None
