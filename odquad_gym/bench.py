@@ -145,12 +145,13 @@ def closed_loop(repeats: int, seconds: float) -> dict[str, float]:
     return {"closed_loop_step_us": 1e6 * wall / steps, "closed_loop_rtf": seconds / wall}
 
 
-def env_steps_per_s(repeats: int, steps: int) -> float:
+def env_steps_per_s(repeats: int, steps: int, env_id: str = ENV_ID) -> float:
+    """One ``gym.make`` env (with its wrappers), residual mode, random actions, resets included."""
     import gymnasium as gym
 
     import odquad_gym  # noqa: F401 - registers the ids
 
-    env = gym.make(ENV_ID, action_mode="residual")
+    env = gym.make(env_id, action_mode="residual")
     env.reset(seed=0)
     env.action_space.seed(0)
     rates = []
@@ -346,10 +347,14 @@ def build_parser(skippable: Sequence[str] = SKIPPABLE) -> argparse.ArgumentParse
     return parser
 
 
+def machine() -> str:
+    return f"{os.cpu_count()} CPUs, {sys.platform}"
+
+
 def measure(args: argparse.Namespace) -> dict[str, Any]:
     """Every simulator-side row, as ``build_parser`` parsed them."""
     repeats = 3 if args.quick else 7
-    results: dict[str, Any] = {"machine": f"{os.cpu_count()} CPUs, {sys.platform}", "quick": args.quick}
+    results: dict[str, Any] = {"machine": machine(), "quick": args.quick}
     if "compile" not in args.skip:
         results.update(compile_seconds())
     from odquad_gym.fast.closed_loop import warm_up

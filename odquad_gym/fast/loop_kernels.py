@@ -42,8 +42,7 @@ from odquad_gym.fast.model_kernels import (
     contact_jacobian_into,
     coriolis_matrix_into,
     generalized_force_into,
-    gravity_vector_into,
-    mass_matrix_into,
+    mass_gravity_into,
 )
 from odquad_gym.fast.mujoco_c import P, physics_views
 
@@ -328,8 +327,7 @@ def control(reference, policy_input, mode, buffers, ctrl):
     qd = state[S.QD : S.QD + 8]
     mass = scratch[B_MASS : B_MASS + 8]
     gravity = scratch[B_GRAVITY]
-    mass_matrix_into(q, params, work, mass)
-    gravity_vector_into(q, params, work, gravity)
+    mass_gravity_into(q, params, work, mass, gravity)
     bias = scratch[B_VECTOR]
     bias[:] = gravity
     if constants[K.CORIOLIS] != 0.0 or constants[K.OBSERVER_CORIOLIS] != 0.0:

@@ -337,6 +337,15 @@ def mass_matrix_into(q, params, work, out):
 
 
 @njit(cache=True, fastmath=False)
+def mass_gravity_into(q, params, work, mass_out, gravity_out):
+    """M(q) and g(q) over one pass of the kinematics (what the controller and observer need each step)."""
+    rot, axes, h, theta, theta_axes, _, _, _ = _views(work)
+    _kinematics(q, params, rot, axes, h, theta, theta_axes)
+    _assemble_mass(params, axes, h, theta_axes, mass_out)
+    _assemble_gravity(params, axes, h, gravity_out)
+
+
+@njit(cache=True, fastmath=False)
 def coriolis_matrix_into(q, qd, params, work, out):
     """Christoffel C(q, qd) into out (8, 8)."""
     rot, axes, h, theta, theta_axes, dm, dm_qd, _ = _views(work)
