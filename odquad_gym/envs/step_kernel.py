@@ -17,7 +17,7 @@ from __future__ import annotations
 from math import exp, isfinite, isnan, sqrt
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from odquad_gym.envs.observation import default_layout
 from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
@@ -218,13 +218,15 @@ def write_observation(state, held, reference, ahead, k, raw, observation):
         observation[i] = np.float32(value)
 
 
-@njit(cache=True, fastmath=False, parallel=True)
+# one thread: about a microsecond per env, less than waking a thread pool costs (and a single
+# env, N = 1, must not leave pool threads spinning beside SB3's worker processes)
+@njit(cache=True, fastmath=False)
 def finish_steps(qpos, qvel, state, held, steps, failed, ran, references, ahead, actions, collision, constants,
                  observations, terms, errors, codes):
     """The end of one policy step of every env e with ``ran[e]`` (``qpos``/``qvel``: MuJoCo's, stacked): writes ``observations[e]``
     (float32), ``terms[e]`` (:data:`REWARD_TERMS` order), ``errors[e]`` (:data:`ERRORS`) and
     ``codes[e]`` (0, or 1 + the index in :data:`TERMINATION_REASONS`); updates ``held[e]``."""
-    for e in prange(state.shape[0]):
+    for e in range(state.shape[0]):
         if not ran[e]:
             continue
         raw = np.empty(observations.shape[1])
