@@ -98,3 +98,18 @@ def output_dir(text: str) -> Path:
         if candidate.exists() and not candidate.is_dir():
             raise argparse.ArgumentTypeError(f"{text!r}: {str(candidate)!r} is a file, not a folder")
     return path
+
+
+def seed_range(text: str) -> list[int]:
+    """``A:B`` (A .. B-1) or a comma-separated list of non-negative seeds."""
+    try:
+        if ":" in text:
+            low, high = (int(part) for part in text.split(":", 1))
+            seeds = list(range(low, high))
+        else:
+            seeds = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected A:B or a comma-separated list of seeds, got {text[:40]!r}") from None
+    if not seeds or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"expected at least one non-negative seed, got {text[:40]!r}")
+    return seeds

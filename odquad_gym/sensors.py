@@ -10,7 +10,11 @@
   attitude;
 - joint angles: servo encoders with white noise ``joint_angle_std``;
 - joint rates: numerical filtering, a first-order filtered finite difference of the
-  encoder angles (cut-off ``joint_rate_cutoff_hz``), as the paper says.
+  encoder angles (cut-off ``joint_rate_cutoff_hz``), as the paper says;
+- latency of the motion capture, ``pose_latency`` (s, whole samples, default 0: none, as
+  in the paper): position, attitude and linear velocity are those of ``pose_latency``
+  earlier (the first samples of an episode repeat its start); the gyro and the encoders
+  are on board and not delayed. A model-mismatch effect (``odquad_gym.mismatch``).
 
 Faults of the pose sensor (motion capture), off by default:
 
@@ -26,6 +30,7 @@ enabling them leaves the noise stream unchanged.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, fields, replace
 from typing import Any
 
@@ -38,7 +43,11 @@ from odquad_gym.rotations import body_rate_matrix, euler_rate_matrix, rpy_to_mat
 # rad, m/s, rad/s): 1e3 is beyond any sensor worth simulating and far enough below
 # float overflow that q + noise, its squares and the controller's gains stay finite.
 MAX_NOISE_LEVEL = 1e3
-FIELD_LIMITS = {"joint_rate_cutoff_hz": np.inf}  # no overflow; SensorModel users bound it by their sample rate
+MAX_POSE_LATENCY = 0.05  # s: 50 samples at 1 kHz, beyond the 0-20 ms of motion-capture systems
+FIELD_LIMITS = {
+    "joint_rate_cutoff_hz": np.inf,  # no overflow; SensorModel users bound it by their sample rate
+    "pose_latency": MAX_POSE_LATENCY,
+}
 
 
 @dataclass(frozen=True)
@@ -52,6 +61,7 @@ class SensorNoise:
     dropout_probability: float = 0.0  # 1, per sample: the pose repeats its last value
     outlier_probability: float = 0.0  # 1, per sample: one position axis is off by the magnitude
     outlier_magnitude: float = 0.1  # m
+    pose_latency: float = 0.0  # s, motion-capture delay of position, attitude and linear velocity
 
     def __post_init__(self) -> None:
         for item in fields(self):
@@ -63,6 +73,10 @@ class SensorNoise:
     @property
     def has_faults(self) -> bool:
         return self.dropout_probability > 0.0 or self.outlier_probability > 0.0
+
+    def latency_samples(self, sample_period: float) -> int:
+        """``pose_latency`` in whole samples of ``sample_period``."""
+        return round(self.pose_latency / sample_period)
 
     def scaled(self, factor: float) -> SensorNoise:
         """The white-noise levels times ``factor`` (cut-off and faults unchanged)."""
@@ -109,6 +123,7 @@ class SensorModel:
         self._previous_joints: np.ndarray | None = None
         self._previous_pose: np.ndarray | None = None
         self._joint_rate = np.zeros(2)
+        self._history: deque[np.ndarray] = deque()
 
     def reseed(self, seed: int) -> None:
         """Fresh noise and fault generators of an episode, both from ``seed``."""
@@ -120,19 +135,32 @@ class SensorModel:
         tau = 1.0 / (2.0 * np.pi * noise.joint_rate_cutoff_hz)
         # exact discretization of a first-order low-pass of the finite difference
         self.rate_blend = 1.0 - np.exp(-self.sample_period / tau)
+        self.latency_samples = noise.latency_samples(self.sample_period)
 
     def reset(self, q: np.ndarray, qd: np.ndarray) -> Measurement:
         self._previous_joints = None
         self._previous_pose = None
         self._joint_rate = np.array(qd[6:8], dtype=float)
+        self._history = deque(maxlen=self.latency_samples + 1)
         return self.measure(q, qd)
+
+    def _delayed_pose(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """True (position, attitude, linear velocity) ``latency_samples`` samples ago (9,)."""
+        current = np.concatenate([q[0:6], qd[0:3]])
+        if self.latency_samples == 0:
+            return current
+        if self._history.maxlen != self.latency_samples + 1:
+            self._history = deque(self._history, maxlen=self.latency_samples + 1)
+        self._history.append(current)
+        return self._history[0]
 
     def measure(self, q: np.ndarray, qd: np.ndarray) -> Measurement:
         n = self.noise
         rng = self.rng
+        pose = self._delayed_pose(q, qd)
         q_meas = np.empty(8)
-        q_meas[0:3] = q[0:3] + n.position_std * rng.standard_normal(3)
-        q_meas[3:6] = q[3:6] + n.attitude_std * rng.standard_normal(3)
+        q_meas[0:3] = pose[0:3] + n.position_std * rng.standard_normal(3)
+        q_meas[3:6] = pose[3:6] + n.attitude_std * rng.standard_normal(3)
         q_meas[6:8] = q[6:8] + n.joint_angle_std * rng.standard_normal(2)
         if n.has_faults:
             dropout, outlier, axis, sign = self.fault_rng.random(FAULT_DRAWS)
@@ -142,7 +170,7 @@ class SensorModel:
                 q_meas[0:6] = self._previous_pose
             self._previous_pose = q_meas[0:6].copy()
         qd_meas = np.empty(8)
-        qd_meas[0:3] = qd[0:3] + n.linear_velocity_std * rng.standard_normal(3)
+        qd_meas[0:3] = pose[6:9] + n.linear_velocity_std * rng.standard_normal(3)
         body_rate = body_rate_matrix(q[3:6]) @ qd[3:6] + n.angular_velocity_std * rng.standard_normal(3)
         # the gyro measures body rates; RPY rates follow from the *measured* attitude
         world_rate = rpy_to_matrix(q_meas[3:6]) @ body_rate

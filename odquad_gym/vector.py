@@ -71,7 +71,7 @@ INFO_FIELDS: dict[str, tuple[tuple[int, ...], Any]] = {
     "pos_error": ((3,), np.float64), "att_error": ((3,), np.float64), "joint_error": ((2,), np.float64),
     "wrench_true": ((6,), np.float64), "wrench_estimate": ((6,), np.float64), "baseline_action": ((6,), np.float64),
     "applied_action": ((6,), np.float64), "baseline_saturation": ((6,), np.float64), "time": ((), np.float64),
-    "termination_reason": ((), object), "grasped": ((), bool), "faults": ((), object),
+    "termination_reason": ((), object), "grasped": ((), bool), "faults": ((), object), "mismatch": ((), object),
 }
 _ARRAY_KEYS = tuple(key for key, (shape, _) in INFO_FIELDS.items() if shape)
 _SCALAR_KEYS = tuple(key for key, (shape, dtype) in INFO_FIELDS.items() if not shape and dtype is not object)
@@ -316,6 +316,7 @@ class ODQuadVectorEnv(VectorEnv):
             if grasped:
                 infos["wrench_true"][e] = env.plant.contact_wrench()
             infos["faults"][e] = env._active_faults()
+            infos["mismatch"][e] = env._mismatch_info  # the episode's values, read-only for the batch
         for i, name in enumerate(REWARD_TERMS):
             infos["reward_terms"][name][rows] = terms[rows, i]
             infos["reward_terms"][f"_{name}"][rows] = True

@@ -111,6 +111,7 @@ SWITCHES = {
     "servo_weak": {"plant_change": lambda plant: plant.set_servo_strength(0, 0.4)},
     "sensor_faults": {"noise": SensorNoise(dropout_probability=0.3, outlier_probability=0.05, outlier_magnitude=0.05),
                       "grasp": False},
+    "pose_latency": {"noise": SensorNoise(pose_latency=0.013)},
 }
 
 

@@ -5,7 +5,7 @@ The layers, bottom up (the README's "data flows one way"):
 1. ``params``, ``rotations``, ``config`` (validators), ``cli`` (argument types on them), ``outputs``, and the
    package's ``__init__`` (registration)
 2. ``model``
-3. ``plant``, ``control``, ``sensors``, ``trajectories``, ``faults``
+3. ``plant``, ``control``, ``sensors``, ``trajectories``, ``faults``, ``mismatch``
 4. ``closed_loop``, ``fast``
 5. ``tasks``
 6. ``envs``, ``vector``
@@ -26,7 +26,8 @@ LAYERS = (
     ("odquad_gym", "odquad_gym.params", "odquad_gym.rotations", "odquad_gym.config", "odquad_gym.cli",
      "odquad_gym.outputs"),
     ("odquad_gym.model",),
-    ("odquad_gym.plant", "odquad_gym.control", "odquad_gym.sensors", "odquad_gym.trajectories", "odquad_gym.faults"),
+    ("odquad_gym.plant", "odquad_gym.control", "odquad_gym.sensors", "odquad_gym.trajectories", "odquad_gym.faults",
+     "odquad_gym.mismatch"),
     ("odquad_gym.closed_loop", "odquad_gym.fast"),
     ("odquad_gym.tasks",),
     ("odquad_gym.envs", "odquad_gym.vector"),

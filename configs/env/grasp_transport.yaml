@@ -16,6 +16,7 @@ sensor_noise:                            # white measurement noise (odquad_gym.s
   dropout_probability: 0.0               # 1, per 1 kHz sample: the mocap pose repeats its last value (fault)
   outlier_probability: 0.0               # 1, per sample: one position axis off by +-outlier_magnitude (fault)
   outlier_magnitude: 0.1                 # m
+  pose_latency: 0.0                      # s, motion-capture delay of position, attitude, linear velocity (<= 0.05)
 # --- actions
 residual_scale: 0.1                      # 1, residual action 1 = 0.1 x (12 N per rotor, 7 N m per servo); (0, 1]
 # --- observation
@@ -39,6 +40,19 @@ fault_servo_probability: 0.0             # 1, chance that one gimbal servo (alph
 fault_servo_stuck_probability: 0.5       # 1, chance that a failed servo is stuck (joint locked) rather than weak
 fault_servo_strength_range: [0.3, 0.7]   # 1, torque fraction a weak servo keeps; within [0, 1]
 fault_servo_start_range: [0.0, 10.0]     # s, onset (first policy step at or after it)
+# --- model mismatch (odquad_gym.mismatch, docs/mismatch.md): the plant differs from the nominal vehicle the
+#     controller and observer know; off by default; each value uniform in [low, high] per episode (per body/rotor/servo)
+model_mismatch:
+  enabled: false                         # true: draw an episode's plant; false: the nominal plant (v0)
+  mass_scale: [0.9, 1.1]                 # 1, each vehicle body's mass (platform, mobile frame, rotor frame)
+  inertia_scale: [0.8, 1.2]              # 1, each body's principal inertias, per axis
+  com_offset_max: 0.01                   # m, platform CoM shift per axis in [-max, max]; <= 0.05
+  thrust_gain: [0.9, 1.1]                # 1, each rotor's thrust and drag torque
+  drag_ratio_scale: [0.8, 1.2]           # 1, each rotor's drag-to-thrust ratio c (paper eq. 12)
+  rotor_time_constant: [0.01, 0.04]      # s, each rotor's thrust lag (controller's estimate: 0.02); needs motor_lag
+  servo_gain: [0.9, 1.1]                 # 1, each gimbal servo's torque
+  mocap_latency: [0.0, 0.02]             # s, motion-capture delay (position, attitude, linear velocity); <= 0.05
+  linear_drag: [0.0, 1.0]                # N s/m, drag -c v on the platform's translation (world frame)
 # --- reward (terms in info["reward_terms"])
 reward_position_weight: 1.0              # 1, w_pos of w_pos * exp(-|e_p| / s_pos)
 reward_position_scale: 0.1               # m, s_pos

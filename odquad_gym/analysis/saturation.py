@@ -14,7 +14,6 @@ each failing one, and the actuator that saturated first in the failing episodes.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
@@ -78,25 +77,10 @@ def summarize(episodes: list[dict]) -> dict:
     return out
 
 
-def seed_range(text: str) -> list[int]:
-    """``A:B`` (A .. B-1) or a comma-separated list."""
-    try:
-        if ":" in text:
-            low, high = (int(part) for part in text.split(":", 1))
-            seeds = list(range(low, high))
-        else:
-            seeds = [int(part) for part in text.split(",") if part.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected A:B or a comma-separated list of seeds, got {text[:40]!r}") from None
-    if not seeds or min(seeds) < 0:
-        raise argparse.ArgumentTypeError(f"expected at least one non-negative seed, got {text[:40]!r}")
-    return seeds
-
-
 def main(argv: list[str] | None = None) -> dict:
     parser = cli.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="ODQuad-Hover-v0", help="environment id")
-    parser.add_argument("--seeds", type=seed_range, default=seed_range("0:100"), help="A:B or a list")
+    parser.add_argument("--seeds", type=cli.seed_range, default=cli.seed_range("0:100"), help="A:B or a list")
     parser.add_argument("--allocations", default="clip,priority", help=f"comma-separated, of {sorted(ALLOCATIONS)}")
     parser.add_argument("--window", type=float, default=1.0, help="s before a failure that the window share covers")
     parser.add_argument("--out", type=Path, default=None, help="folder for saturation.json (optional)")

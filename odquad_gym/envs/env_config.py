@@ -1,7 +1,7 @@
 """Environment configuration: ``configs/env/<task>.yaml`` plus keyword overrides, validated.
 
 Every key of an env file is a *top-level* key; ``gym.make(id, **overrides)`` replaces
-any of them (``sensor_noise``, the only mapping, is merged key by key). Validation
+any of them (the mappings ``sensor_noise`` and ``model_mismatch`` are merged key by key). Validation
 happens on construction:
 
 * an unknown key raises ``ValueError`` naming it and listing the allowed keys;
@@ -33,6 +33,8 @@ from odquad_gym.config import (
     quote,
 )
 from odquad_gym.control.config import ControllerConfig
+from odquad_gym.mismatch import KEYS as MISMATCH_KEYS
+from odquad_gym.mismatch import model_mismatch
 from odquad_gym.sensors import SensorNoise
 
 ENV_CONFIG_DIR = CONFIG_DIR / "env"
@@ -79,6 +81,7 @@ COMMON_SCHEMA: dict[str, Validator] = {
     "wrench_compensation": boolean(),
     "controller": controller_settings,
     "sensor_noise": sensor_noise,
+    "model_mismatch": model_mismatch,
     # actions
     "residual_scale": number(0.0, 1.0, low_open=True),
     # observation
@@ -142,6 +145,9 @@ def load_env_config(
         if key == "sensor_noise" and isinstance(value, Mapping):
             check_keys(value, SensorNoise.__dataclass_fields__, f"{where} config override sensor_noise")
             value = {**raw["sensor_noise"], **value}
+        elif key == "model_mismatch" and isinstance(value, Mapping):
+            check_keys(value, MISMATCH_KEYS, f"{where} config override model_mismatch")
+            value = {**raw["model_mismatch"], **value}
         merged[key] = value
     return {key: schema[key](key, merged[key]) for key in schema}
 

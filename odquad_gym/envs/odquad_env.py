@@ -5,6 +5,7 @@ from __future__ import annotations
 # MUJOCO_GL: ``odquad_gym/__init__.py`` (which always runs before this module) sets
 # MUJOCO_GL=egl on a headless Linux machine unless the user set it; MuJoCo reads the
 # variable once, at its first import, which any odquad_gym submodule may trigger.
+import copy
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -22,10 +23,9 @@ from odquad_gym.fast.closed_loop import ReferenceSampler, build_loop
 from odquad_gym.faults import FaultInjector
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import PlantInstabilityError
+from odquad_gym.plant.plant import VEHICLE_BODIES
 from odquad_gym.tasks import TASKS
 from odquad_gym.trajectories import Hover
-
-VEHICLE_BODIES = ("platform", "mobile_frame", "rotor_frame")
 
 
 def vehicle_collision_geoms(plant) -> np.ndarray:
@@ -240,6 +240,7 @@ class ODQuadEnv(gym.Env):
         self._vehicle_geoms = vehicle_collision_geoms(self.plant)
         self._renderer = None
         self.episode = None  # EpisodeSetup of the current episode, after reset()
+        self._mismatch_info: dict = {}
         self._faults: FaultInjector | None = None
         self._gust_on = False
         self._failed = ""
@@ -261,11 +262,13 @@ class ODQuadEnv(gym.Env):
         loop.seed_sensor(setup.sensor_seed)
         low, high = self.config["sensor_noise_scale_range"]
         scale = 1.0 if low == high == 1.0 else float(self.np_random.uniform(low, high))
-        loop.set_sensor_noise(self.config["sensor_noise"].scaled(scale))
+        noise = self.config["sensor_noise"].scaled(scale)
+        loop.set_sensor_noise(noise if setup.mismatch is None else setup.mismatch.sensor_noise(noise))
         setup.configure_model(self.plant)
         loop.reset(setup.initial_q, setup.initial_qd)
         setup.place_objects(self.plant)
         self._faults = FaultInjector(self.plant, setup.faults)
+        self._mismatch_info = {} if setup.mismatch is None else setup.mismatch.info()
         self._faults.update(loop.time)  # faults with onset 0 act from the first step
         self._gust_on = False
         self._wind_applied = False
@@ -409,4 +412,5 @@ class ODQuadEnv(gym.Env):
             "termination_reason": reason,
             "grasped": self.plant.grasped,
             "faults": self._active_faults(),
+            "mismatch": copy.deepcopy(self._mismatch_info) if self._mismatch_info else {},
         }

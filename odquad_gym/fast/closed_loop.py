@@ -128,6 +128,7 @@ class FastClosedLoop:
         self.trajectory = trajectory  # the setter clears the cached reference
         self.grasp_rule = grasp_rule
         self.physics_substeps = 1
+        self._check_latency(sensor.latency_samples)
         self.constants = loop_constants(plant, controller, observer, sensor)
         self.packed_params = pack_params(controller.params)
         self.state = np.zeros(kernels.STATE.size)
@@ -229,8 +230,15 @@ class FastClosedLoop:
         self.sensor.reseed(seed)
         self._noise_rows = np.empty((0, kernels.NOISE_WIDTH))
 
+    @staticmethod
+    def _check_latency(samples: int) -> None:
+        if samples > kernels.HISTORY_SAMPLES - 1:
+            raise ValueError(f"sensor pose_latency: {samples} samples is more than the fast loop's "
+                             f"{kernels.HISTORY_SAMPLES - 1}")
+
     def set_sensor_noise(self, noise: SensorNoise) -> None:
-        """Change the noise levels and faults (e.g. per episode, before reset)."""
+        """Change the noise levels, faults and latency (e.g. per episode, before reset)."""
+        self._check_latency(noise.latency_samples(self.sensor.sample_period))
         self.sensor.set_noise(noise)
         kernels.CONSTANTS.fill(self.constants, self._parts, group="sensor")
         self._noise_rows = np.empty((0, kernels.NOISE_WIDTH))  # the fault draws may have changed

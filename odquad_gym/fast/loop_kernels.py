@@ -45,6 +45,10 @@ from odquad_gym.fast.model_kernels import (
     mass_gravity_into,
 )
 from odquad_gym.fast.mujoco_c import P, physics_views
+from odquad_gym.sensors import MAX_POSE_LATENCY
+
+# samples the motion-capture latency ring holds: the latency bound at 1 kHz, plus the current one
+HISTORY_SAMPLES = round(MAX_POSE_LATENCY / 1e-3) + 1
 
 # ------------------------------------------------------------ state layout
 # What the kernels keep between calls; FastClosedLoop zeroes it at reset.
@@ -80,6 +84,8 @@ STATE = Layout("state", [
     Field("HAVE_POSE", 1, "1 once a pose was reported"),
     Field("WRENCH_SUM", 6, "sum of h_C estimates since the period began"),
     Field("SATURATION_SUM", 6, "control steps since the period began with each actuator's demand beyond its limits"),
+    Field("POSE_HISTORY", 9 * HISTORY_SAMPLES, "ring of true (position, attitude, linear velocity) for the latency"),
+    Field("HISTORY_COUNT", 1, "samples written into the ring since reset"),
 ])
 S = STATE.at
 
@@ -121,6 +127,7 @@ CONSTANTS = Layout("constants", [
     Field("DROPOUT_PROBABILITY", 1, "per sample", _sensor_noise("dropout_probability"), "sensor"),
     Field("OUTLIER_PROBABILITY", 1, "per sample", _sensor_noise("outlier_probability"), "sensor"),
     Field("OUTLIER_MAGNITUDE", 1, "m", _sensor_noise("outlier_magnitude"), "sensor"),
+    Field("LATENCY_SAMPLES", 1, "motion-capture latency, samples", lambda p: p.sensor.latency_samples, "sensor"),
     Field("ALLOCATION", 16, "N, 4x4 row-major", lambda p: p.controller.params.allocation_matrix),
     Field("ALLOCATION_PRIORITY", 1, "1: thrust, roll/pitch, then drag moment",
           lambda p: p.controller.config.allocation_priority),
@@ -245,13 +252,24 @@ def true_attitude(qpos):
 def measure(qpos, qvel, noise, constants, state):
     """SensorModel.measure on MuJoCo's vehicle qpos/qvel, with one row of standard normals."""
     true_rpy = true_attitude(qpos)
+    pose = (qpos[0], qpos[1], qpos[2], true_rpy[0], true_rpy[1], true_rpy[2], qvel[0], qvel[1], qvel[2])
+    latency = int(constants[K.LATENCY_SAMPLES])
+    if latency > 0:  # SensorModel._delayed_pose: the pose of min(latency, samples so far) samples ago
+        count = int(state[S.HISTORY_COUNT])
+        write = count % HISTORY_SAMPLES
+        for i in range(9):
+            state[S.POSE_HISTORY + 9 * write + i] = pose[i]
+        read = S.POSE_HISTORY + 9 * ((write - min(latency, count)) % HISTORY_SAMPLES)
+        state[S.HISTORY_COUNT] = count + 1.0
+        pose = (state[read], state[read + 1], state[read + 2], state[read + 3], state[read + 4], state[read + 5],
+                state[read + 6], state[read + 7], state[read + 8])
 
     sp, sa, sj = constants[K.NOISE_STD], constants[K.NOISE_STD + 1], constants[K.NOISE_STD + 2]
     sv, sw = constants[K.NOISE_STD + 3], constants[K.NOISE_STD + 4]
     for i in range(3):
-        state[S.Q + i] = qpos[i] + sp * noise[i]
-        state[S.Q + 3 + i] = true_rpy[i] + sa * noise[3 + i]
-        state[S.QD + i] = qvel[i] + sv * noise[8 + i]
+        state[S.Q + i] = pose[i] + sp * noise[i]
+        state[S.Q + 3 + i] = pose[3 + i] + sa * noise[3 + i]
+        state[S.QD + i] = pose[6 + i] + sv * noise[8 + i]
     for i in range(2):
         state[S.Q + 6 + i] = qpos[7 + i] + sj * noise[6 + i]
     if constants[K.SENSOR_FAULTS] != 0.0:

@@ -38,6 +38,7 @@ _QVEL_LIN = slice(0, 3)
 _QVEL_ANG = slice(3, 6)
 _QVEL_JOINTS = slice(6, 8)
 VEHICLE_DOFS = 8
+VEHICLE_BODIES = ("platform", "mobile_frame", "rotor_frame")
 
 
 @njit(cache=True)
@@ -59,6 +60,20 @@ def _weld_wrench(efc_type, efc_id, efc_j, efc_force, nefc, nv, weld_id, equality
     wrench[3] = moment[0] - (lever[1] * force[2] - lever[2] * force[1])
     wrench[4] = moment[1] - (lever[2] * force[0] - lever[0] * force[2])
     wrench[5] = moment[2] - (lever[0] * force[1] - lever[1] * force[0])
+
+
+def _finite(key: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != shape or not np.all(np.isfinite(array)):
+        raise ValueError(f"{key}: expected {shape} finite numbers, got shape {array.shape}")
+    return array
+
+
+def _positive(key: str, value, shape: tuple[int, ...]) -> np.ndarray:
+    array = _finite(key, value, shape)
+    if np.any(array <= 0.0):
+        raise ValueError(f"{key}: expected positive values, got {array.tolist()}")
+    return array
 
 
 class PlantInstabilityError(RuntimeError):
@@ -106,8 +121,12 @@ class ODQuadPlant:
         # what run-time edits (faults, object) change, as compiled: restore_nominal() puts it back
         self._nominal = {
             name: getattr(self.model, name).copy()
-            for name in ("actuator_gainprm", "dof_damping", "eq_data", "body_mass", "body_ipos", "body_inertia")
+            for name in ("actuator_gainprm", "actuator_gear", "actuator_dynprm", "dof_damping", "eq_data", "body_mass",
+                         "body_ipos", "body_inertia")
         }
+        self._vehicle_bodies = np.array([self.model.body(name).id for name in VEHICLE_BODIES])
+        # the actuator gains of the episode before faults: nominal, or the model mismatch's (faults scale these)
+        self._episode_gains = self._nominal["actuator_gainprm"][:, 0].copy()
         # mj_setConst works on an MjData at qpos0; a scratch one keeps the simulation's data untouched
         self._scratch = mujoco.MjData(self.model)
         self.reset()
@@ -292,6 +311,7 @@ class ODQuadPlant:
     def restore_nominal(self) -> None:
         """Actuator gains, joint damping, equality data and object inertials as compiled."""
         changed_inertial = False
+        self._episode_gains = self._nominal["actuator_gainprm"][:, 0].copy()
         for name, value in self._nominal.items():
             field = getattr(self.model, name)
             if name.startswith("body_") and not np.array_equal(field, value):
@@ -310,13 +330,52 @@ class ODQuadPlant:
         """Rotor ``rotor`` (0-3) produces ``fraction`` of the commanded thrust (and drag torque)."""
         self._check_fraction("rotor efficiency", fraction)
         actuator = self._rotor_actuators[rotor]
-        self.model.actuator_gainprm[actuator, 0] = self._nominal["actuator_gainprm"][actuator, 0] * fraction
+        self.model.actuator_gainprm[actuator, 0] = self._episode_gains[actuator] * fraction
 
     def set_servo_strength(self, joint: int, fraction: float) -> None:
         """Gimbal servo ``joint`` (0 = alpha, 1 = beta) delivers ``fraction`` of the commanded torque."""
         self._check_fraction("servo strength", fraction)
         actuator = self._servo_actuators[joint]
-        self.model.actuator_gainprm[actuator, 0] = self._nominal["actuator_gainprm"][actuator, 0] * fraction
+        self.model.actuator_gainprm[actuator, 0] = self._episode_gains[actuator] * fraction
+
+    # ------------------------------------------------------- model mismatch (odquad_gym.mismatch)
+    # Changes of the vehicle the controller does not know, from the nominal model; restore_nominal() undoes them.
+    def set_vehicle_inertials(self, mass_scale: np.ndarray, inertia_scale: np.ndarray, com_offset: np.ndarray) -> None:
+        """Vehicle body masses (platform, mobile frame, rotor frame) and principal inertias times the
+        factors ((3,), (3, 3)); the platform's CoM moved by ``com_offset`` (m, its frame)."""
+        mass_scale, inertia_scale = _positive("mass_scale", mass_scale, (3,)), _positive("inertia_scale", inertia_scale, (3, 3))
+        offset = _finite("com_offset", com_offset, (3,))
+        bodies = self._vehicle_bodies
+        self.model.body_mass[bodies] = self._nominal["body_mass"][bodies] * mass_scale
+        self.model.body_inertia[bodies] = self._nominal["body_inertia"][bodies] * inertia_scale
+        self.model.body_ipos[self._platform_id] = self._nominal["body_ipos"][self._platform_id] + offset
+        mujoco.mj_setConst(self.model, self._scratch)
+
+    def set_actuator_gains(self, thrust_gain: np.ndarray, drag_ratio_scale: np.ndarray, servo_gain: np.ndarray) -> None:
+        """Each rotor's thrust (and drag torque) times ``thrust_gain`` (4,), its drag-to-thrust ratio times
+        ``drag_ratio_scale`` (4,); each servo's torque times ``servo_gain`` (2,). Faults act on top."""
+        thrust_gain = _positive("thrust_gain", thrust_gain, (4,))
+        drag = _positive("drag_ratio_scale", drag_ratio_scale, (4,))
+        servo_gain = _positive("servo_gain", servo_gain, (2,))
+        nominal = self._nominal["actuator_gainprm"][:, 0]
+        self._episode_gains[self._rotor_actuators] = nominal[self._rotor_actuators] * thrust_gain
+        self._episode_gains[self._servo_actuators] = nominal[self._servo_actuators] * servo_gain
+        self.model.actuator_gainprm[:, 0] = self._episode_gains
+        gear = self._nominal["actuator_gear"]
+        self.model.actuator_gear[self._rotor_actuators, 5] = gear[self._rotor_actuators, 5] * drag
+
+    def set_rotor_time_constants(self, time_constants: np.ndarray) -> None:
+        """Each rotor's first-order thrust lag, s (4,); the plant must model the lag (``motor_lag``)."""
+        if not self.motor_lag:
+            raise ValueError("rotor time constants: this plant was built with motor_lag=False")
+        tau = _positive("rotor_time_constant", time_constants, (4,))
+        self.model.actuator_dynprm[self._rotor_actuators, 0] = tau
+
+    def set_linear_drag(self, coefficient: float) -> None:
+        """Linear aerodynamic drag on the platform's translation, -c v (N s/m, world frame)."""
+        if not (np.isfinite(coefficient) and coefficient >= 0.0):
+            raise ValueError(f"linear drag: expected a number >= 0 (N s/m), got {coefficient!r}")
+        self.model.dof_damping[_QVEL_LIN] = coefficient
 
     def lock_joint(self, joint: int, angle: float | None = None) -> float:
         """Stuck servo: hold gimbal joint ``joint`` at ``angle`` (rad; None: where it is now).

@@ -25,6 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from odquad_gym.faults import FaultPlan, sample_faults
+from odquad_gym.mismatch import Mismatch, sample_mismatch
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import GraspRule, ODQuadPlant, SceneGeometry
 from odquad_gym.rotations import rpy_to_matrix
@@ -72,6 +73,7 @@ class EpisodeSetup:
     wind: WindProfile
     sensor_seed: int
     faults: FaultPlan = field(default_factory=FaultPlan)
+    mismatch: Mismatch | None = None  # the episode's plant differs from the nominal model (odquad_gym.mismatch)
 
     @property
     def trajectory(self):
@@ -88,6 +90,8 @@ class EpisodeSetup:
         plant.set_joint_friction(self.joint_friction)
         if self.task.object_mass is not None:
             plant.set_object_mass(self.task.object_mass, self.task.object_com_offset)
+        if self.mismatch is not None:
+            self.mismatch.apply(plant)
 
     def place_objects(self, plant: ODQuadPlant) -> None:
         """Data-level changes, after ``ClosedLoop.reset`` (which resets the MuJoCo data)."""
@@ -200,4 +204,8 @@ class Task:
         faults = sample_faults(np.random.default_rng(int(rng.integers(2**63))), config)
         if faults.object_mass is not None and sample.object_mass is not None:
             sample = replace(sample, object_mass=faults.object_mass)
-        return EpisodeSetup(sample, duration, initial_q, initial_qd, friction, wind, sensor_seed, faults)
+        mismatch = None
+        ranges = config["model_mismatch"]
+        if ranges.enabled:  # one draw, only when on: with it off the stream is the one without it
+            mismatch = sample_mismatch(np.random.default_rng(int(rng.integers(2**63))), ranges)
+        return EpisodeSetup(sample, duration, initial_q, initial_qd, friction, wind, sensor_seed, faults, mismatch)
