@@ -161,7 +161,7 @@ class ODQuadEnv(gym.Env):
     ``faults`` dict of the active faults, name -> parameters (``{}`` without any), e.g.
     ``{"rotor": {"rotor": 2, "loss": 0.3, "start": 4.0}, "gust": {"force": 3.1, "start": ...,
     "end": ...}, "servo": {"joint": "beta", "stuck": True, "angle": 0.05, "start": ...},
-    "heavy_object": {"mass": 1.8}}``.
+    "heavy_object": {"mass": 1.8}}``, ``mismatch`` dict of the episode's plant (see below).
 
     **Arguments.** ``task``: "hover" | "track" | "grasp_transport" (set by the registry);
     ``action_mode``: "residual" | "full"; ``trajectory``: None (the task draws one) or any
@@ -173,6 +173,15 @@ class ODQuadEnv(gym.Env):
     or out of range -> ``ValueError`` naming the key and what it allows; the same for the
     YAML files).
 
+    **Model mismatch** (``model_mismatch``, off by default; ``odquad_gym.mismatch``,
+    ``docs/mismatch.md``): per episode the plant's masses, inertias and CoM, each rotor's
+    thrust gain, drag ratio and time constant, each servo's gain, the motion capture's
+    latency and a linear drag differ from the nominal vehicle, which the controller and
+    observer keep; ``info["mismatch"]`` gives the episode's values (``{}`` when off).
+
+    **Vector env.** ``gym.make_vec(id, num_envs=N)`` gives ``odquad_gym.vector.ODQuadVectorEnv``:
+    N of these envs stepped by one compiled call, env e equal to this env with seed s + e.
+
     **Randomization** at reset, from ``self.np_random`` only (``reset(seed=s)`` reproduces
     an episode, on a fresh or a used env): the task's reference (hover pose; sum-of-sines
     parameters; object position, mass 0.2-1 kg and CoM offset), the initial pose offset,
@@ -182,7 +191,9 @@ class ODQuadEnv(gym.Env):
     **Version history.**
 
     * v0: first release (44-value observation, 7 reward terms, residual and full action
-      modes, hover / track / grasp-transport tasks, optional faults).
+      modes, hover / track / grasp-transport tasks, optional faults). Later additions that
+      leave every v0 episode unchanged: ``model_mismatch`` and ``sensor_noise.pose_latency``
+      (off by default), ``info["mismatch"]``, the vector entry point.
     """
 
     metadata: ClassVar[dict] = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
