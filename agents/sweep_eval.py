@@ -10,7 +10,9 @@ are a matrix (seeds, episodes) per metric; with :mod:`agents.statistics`:
 
 * ``success``: mean over seeds and episodes (a 0/100 score has no interquartile mean)
   with its 95 % stratified-bootstrap interval;
-* ``pos_rms_mm``, ``att_rms_deg``: IQM over seeds x episodes and its 95 % interval;
+* ``pos_rms_mm``, ``att_rms_deg``: IQM over seeds x episodes and its 95 % interval, on the
+  episodes that the controller and every seed flew past the skipped start (``*_episodes``
+  says how many; an episode lost before it has no error and counts in ``success`` only);
 * ``d_pos_rms_pct``, ``d_att_rms_pct``: the paired per-episode differences against the
   controller on the same episode, ``100 (x - x_analytic) / x_analytic``, IQM and interval
   (negative: smaller error than the controller);
@@ -37,6 +39,7 @@ from agents import statistics as st
 from agents.sweep import CONFIGS_DIR, FINISHED, read_index
 
 OUTPUT_FILE = "sweep_evaluation.json"
+PLOT_FILE = "sweep_evaluation.png"
 ERROR_METRICS = ("pos_rms_mm", "att_rms_deg")  # lower is better; paired against the controller
 ANALYTIC_AGENT = "analytic"  # agents.evaluate's reference row
 
@@ -50,6 +53,16 @@ def _scores(comparison: Mapping[str, Any], names: list[str], key: str) -> np.nda
     )
 
 
+def _flown_by_all(comparison: Mapping[str, Any], policy_names: list[str], key: str) -> tuple[np.ndarray, np.ndarray]:
+    """The (seeds, episodes) policy scores and the controller's (1, episodes), on the episodes that every
+    agent flew past the skipped start (an episode lost earlier has no error to measure: it counts in
+    ``success`` only), so that the pairs stay pairs."""
+    policy = _scores(comparison, policy_names, key)
+    reference = _scores(comparison, [ANALYTIC_AGENT], key)
+    flown = np.all(np.isfinite(policy), axis=0) & np.all(np.isfinite(reference), axis=0)
+    return policy[:, flown], reference[:, flown]
+
+
 def aggregate_config(
     comparison: Mapping[str, Any], policy_names: list[str], reps: int = st.BOOTSTRAP_REPS, seed: int = 0
 ) -> dict[str, Any]:
@@ -59,8 +72,13 @@ def aggregate_config(
     row["success"] = st.stratified_bootstrap_ci(success, "mean", reps, seed=seed).to_json()
     row["per_seed"] = {"success": success.mean(axis=1).tolist()}
     for key in ERROR_METRICS:
-        policy = _scores(comparison, policy_names, key)
-        reference = _scores(comparison, [ANALYTIC_AGENT], key)
+        policy, reference = _flown_by_all(comparison, policy_names, key)
+        row[f"{key}_episodes"] = policy.shape[1]
+        if policy.shape[1] == 0:
+            row[key] = row[f"analytic_{key}"] = row[f"d_{key.split('_')[0]}_rms_pct"] = None
+            row[f"p_improve_{key.split('_')[0]}"] = None
+            row["per_seed"][key] = []
+            continue
         row[key] = st.stratified_bootstrap_ci(policy, "iqm", reps, seed=seed).to_json()
         row[f"analytic_{key}"] = float(st.iqm(reference))
         short = key.split("_")[0]
@@ -191,6 +209,7 @@ def evaluate_sweep(
         names = [by_run[str(run)] for run in runs]
         row = aggregate_config(comparison, names, reps=reps)
         row["runs"] = [str(run.relative_to(folder)) for run in runs]
+        row["paired_pct"] = {key: _paired(comparison, names, key).tolist() for key in ERROR_METRICS}
         result["configs"][config_name] = row
     table = format_sweep_table(result)
     result["table"] = table
@@ -199,7 +218,74 @@ def evaluate_sweep(
         print(f"left out (not finished): {left_out}", file=stream)
     rf.atomic_write_json(out / OUTPUT_FILE, result)
     print(f"wrote {out / OUTPUT_FILE}", file=stream)
+    if plots:
+        write_sweep_plots(result, out)
+        print(f"wrote {out / PLOT_FILE}", file=stream)
     return result
 
 
-__all__ = ["aggregate_config", "evaluate_sweep", "format_sweep_table"]
+def _paired(comparison: Mapping[str, Any], policy_names: list[str], key: str) -> np.ndarray:
+    """(seeds, episodes flown by all) paired per-episode changes against the controller, %."""
+    policy, reference = _flown_by_all(comparison, policy_names, key)
+    if policy.shape[1] == 0 or np.any(reference == 0):
+        return np.zeros((policy.shape[0], 0))
+    return st.paired_percent_difference(policy, reference[0])
+
+
+def write_sweep_plots(result: Mapping[str, Any], out: Path) -> None:
+    """``sweep_evaluation.png``: per config, the IQM of the errors and of the paired changes with their
+    95 % intervals (bars), the success mean with its interval, and the distribution of the per-episode
+    paired changes over every seed and episode (box plots)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from agents.evaluate import _png
+
+    configs = list(result["configs"])
+    rows = [result["configs"][name] for name in configs]
+    panels = (
+        ("success", "success (%), mean", 1.0),
+        ("pos_rms_mm", "position RMS (mm), IQM", 1.0),
+        ("att_rms_deg", "attitude RMS (deg), IQM", 1.0),
+        ("d_pos_rms_pct", "position vs controller (%), IQM", 1.0),
+        ("d_att_rms_pct", "attitude vs controller (%), IQM", 1.0),
+    )
+    figure, axes = plt.subplots(2, 3, figsize=(14, 8))
+    for axis, (key, title, _) in zip(axes.flat, panels):
+        values = [row[key]["value"] if row.get(key) else np.nan for row in rows]
+        low = [row[key]["value"] - row[key]["ci_low"] if row.get(key) else 0.0 for row in rows]
+        high = [row[key]["ci_high"] - row[key]["value"] if row.get(key) else 0.0 for row in rows]
+        axis.bar(range(len(configs)), values, yerr=[low, high], capsize=4, color="tab:blue")
+        if key.startswith("d_"):
+            axis.axhline(0.0, color="black", lw=0.8)
+        elif key != "success":
+            reference = [row.get(f"analytic_{key}") or np.nan for row in rows]
+            axis.scatter(range(len(configs)), reference, color="tab:red", marker="_", s=400, label="controller", zorder=3)
+            top = np.nanmax([*np.asarray(values, dtype=float) + np.asarray(high), *np.asarray(reference, dtype=float)])
+            axis.set_ylim(0.0, 1.25 * top if np.isfinite(top) and top > 0 else None)
+            axis.legend(fontsize=8, loc="upper left")
+        axis.set_xticks(range(len(configs)), configs, rotation=20, ha="right", fontsize=8)
+        axis.set_title(title, fontsize=10)
+        axis.grid(axis="y", alpha=0.3)
+    axis = axes.flat[5]
+    data, labels = [], []
+    for name, row in zip(configs, rows):
+        for key, short in (("pos_rms_mm", "pos"), ("att_rms_deg", "att")):
+            values = np.asarray(row["paired_pct"][key], dtype=float).ravel()
+            data.append(values[np.isfinite(values)])
+            labels.append(f"{name}\n{short}")
+    axis.boxplot(data, tick_labels=labels, showfliers=False)  # whiskers 1.5 IQR; the outliers are in the JSON
+    axis.axhline(0.0, color="black", lw=0.8)
+    axis.tick_params(axis="x", labelsize=7)
+    axis.set_title("per-episode change vs controller (%), all seeds (no outliers)", fontsize=10)
+    axis.grid(axis="y", alpha=0.3)
+    figure.suptitle(f"{result['sweep']}: {rows[0]['seeds'] if rows else 0} seeds x {result['episodes']} episodes, "
+                    "95 % stratified-bootstrap intervals")
+    figure.tight_layout()
+    rf.atomic_write(out / PLOT_FILE, _png(figure))
+    plt.close(figure)
+
+
+__all__ = ["aggregate_config", "evaluate_sweep", "format_sweep_table", "write_sweep_plots"]

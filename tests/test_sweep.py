@@ -226,6 +226,11 @@ def test_sweep_failure_resume_and_evaluation(tmp_path):
         for key in ("pos_rms_mm", "att_rms_deg", "d_pos_rms_pct", "p_improve_pos", "success"):
             assert row[key]["ci_low"] <= row[key]["value"] <= row[key]["ci_high"], key
         assert len(row["per_seed"]["pos_rms_mm"]) == 2
+        assert len(row["paired_pct"]["pos_rms_mm"]) == 2 and len(row["paired_pct"]["pos_rms_mm"][0]) == 2
+    from agents.sweep_eval import PLOT_FILE, write_sweep_plots
+
+    write_sweep_plots(summary, out)  # bars with the intervals, the paired changes' distributions
+    assert (out / PLOT_FILE).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and (out / PLOT_FILE).stat().st_size > 20000
     table = summary["table"].splitlines()
     assert len(table) == 2 + 2 + 1  # title, header, rule, one row per config
     assert table[3].split()[:3] == ["base", "2", "2"] and table[4].split()[:3] == ["lr1e-3", "2", "2"]
