@@ -239,7 +239,9 @@ def test_sweep_failure_resume_and_evaluation(tmp_path):
 
 @pytest.mark.slow
 def test_ctrl_c_stops_the_sweep_and_the_rerun_continues(tmp_path, processes):
-    path = write_sweep(tmp_path, total_timesteps=50_000, configs={"base": {}})
+    # a target far beyond the first saves, so that no trial finishes before the interrupt (the envs got
+    # faster); the rerun below sets the real target
+    path = write_sweep(tmp_path, total_timesteps=5_000_000, configs={"base": {}})
     output = tmp_path / "sweep"
     process = start_sweep(path)
     processes.append(process)
