@@ -34,13 +34,12 @@ _STACKED = ("packed_params", "constants", "state", "_work", "_scratch", "_indice
 class BatchedPeriod:
     """What one :meth:`BatchedClosedLoop.run` did, per loop (arrays of length N).
 
-    ``steps``: control steps completed; ``failed``: a MuJoCo warning stopped the loop
-    (after ``steps`` completed steps); ``ran``: the loop was stepped at all.
+    ``steps``: control steps completed (0 for a loop that was not active); ``failed``: a
+    MuJoCo warning stopped the loop (after ``steps`` completed steps).
     """
 
     steps: np.ndarray
     failed: np.ndarray
-    ran: np.ndarray
     warnings: list[str]  # the warning summary of each failed loop ("" otherwise)
 
 
@@ -73,7 +72,7 @@ class BatchedClosedLoop:
         failed = np.zeros(n, dtype=bool)
         warnings = [""] * n
         if not active.any():
-            return BatchedPeriod(steps, failed, active.copy(), warnings)
+            return BatchedPeriod(steps, failed, warnings)
         modes = np.ascontiguousarray(modes, dtype=np.int64)
         policy_inputs = np.ascontiguousarray(policy_inputs, dtype=np.float64)
         if not self.compiled:
@@ -111,7 +110,7 @@ class BatchedClosedLoop:
             if not again.any():
                 break
             start = np.where(again, self._last_step + 1, n_steps).astype(np.int64)
-        return BatchedPeriod(steps, failed, active.copy(), warnings)
+        return BatchedPeriod(steps, failed, warnings)
 
     def _run_each(self, n_steps, modes, policy_inputs, active, steps, failed, warnings) -> BatchedPeriod:
         """Where MuJoCo's C function cannot be reached: each loop's own run, one after another."""
@@ -123,4 +122,4 @@ class BatchedClosedLoop:
                 steps[e] = loop.run(n_steps, **inputs[int(modes[e])](policy_inputs[e])).steps
             except PlantInstabilityError as error:
                 failed[e], steps[e], warnings[e] = True, loop.last_period.steps, str(error)
-        return BatchedPeriod(steps, failed, active.copy(), warnings)
+        return BatchedPeriod(steps, failed, warnings)
