@@ -58,7 +58,7 @@ from gymnasium.vector.utils import batch_space
 
 from odquad_gym.config import quote
 from odquad_gym.envs import step_kernel
-from odquad_gym.envs.action_modes import ACTION_SIZE
+from odquad_gym.envs.action_modes import ACTION_SIZE, validate_action
 from odquad_gym.envs.odquad_env import ODQuadEnv
 from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
 from odquad_gym.envs.step_kernel import ERRORS, H
@@ -92,24 +92,6 @@ def _autoreset_mode(value: Any) -> AutoresetMode:
     if isinstance(value, str) and value in AUTORESET_MODES:
         return AUTORESET_MODES[value]
     raise ValueError(f"autoreset_mode: expected one of {sorted(AUTORESET_MODES)}, got {quote(value)}")
-
-
-def validate_actions(actions: Any, num_envs: int) -> np.ndarray:
-    """A float64 (num_envs, 6) copy clipped to [-1, 1]; ValueError on a wrong shape or a non-real or
-    non-finite value (the single env's rule, batched)."""
-    try:
-        raw = np.asarray(actions)
-    except (TypeError, ValueError):
-        raise ValueError(f"actions: expected ({num_envs}, {ACTION_SIZE}) numbers, got {quote(actions)}") from None
-    if raw.dtype.kind not in "iuf":
-        raise ValueError(f"actions: expected real numbers, got dtype {raw.dtype}")
-    if raw.shape != (num_envs, ACTION_SIZE):
-        raise ValueError(f"actions: expected shape ({num_envs}, {ACTION_SIZE}), got shape {raw.shape}")
-    array = raw.astype(np.float64)
-    if not np.all(np.isfinite(array)):
-        rows = np.flatnonzero(~np.isfinite(array).all(axis=1)).tolist()
-        raise ValueError(f"actions: values must be finite, env(s) {rows[:8]} are not")
-    return np.clip(array, -1.0, 1.0)
 
 
 class ODQuadVectorEnv(VectorEnv):
@@ -194,7 +176,7 @@ class ODQuadVectorEnv(VectorEnv):
     def step(self, actions):
         if not self._started and not any(env.episode is not None for env in self.envs):
             raise RuntimeError("ODQuadVectorEnv: call reset() before step()")
-        actions = validate_actions(actions, self.num_envs)
+        actions = validate_action(actions, batch=self.num_envs)
         n = self.num_envs
         rewards = np.zeros(n)
         reset_now = self._needs_reset & (self.autoreset_mode == AutoresetMode.NEXT_STEP)

@@ -35,25 +35,31 @@ def action_space() -> spaces.Box:
     return spaces.Box(-1.0, 1.0, (ACTION_SIZE,), np.float32)
 
 
-def validate_action(action: Any) -> np.ndarray:
-    """A float64 (6,) copy clipped to [-1, 1]; ValueError on a wrong shape or a non-finite value.
+def validate_action(action: Any, batch: int | None = None) -> np.ndarray:
+    """A float64 (6,) copy clipped to [-1, 1], or (batch, 6) for a vector env's actions;
+    ValueError on a wrong shape or a non-real or non-finite value.
 
     Finite values outside [-1, 1] are clipped silently (SB3 policies with unsquashed
     Gaussians produce them all the time).
     """
+    key, shape = ("action", (ACTION_SIZE,)) if batch is None else ("actions", (batch, ACTION_SIZE))
+    count = f"{ACTION_SIZE}" if batch is None else f"{batch} x {ACTION_SIZE}"
     try:
         raw = np.asarray(action)
     except (TypeError, ValueError):
-        raise ValueError(f"action: expected {ACTION_SIZE} numbers, got {quote(action)}") from None
+        raise ValueError(f"{key}: expected {count} numbers, got {quote(action)}") from None
     # the one type rule of the configs (odquad_gym.config.as_array): real numbers only, so
     # that a complex action loses no imaginary part and True/"0.5" are not read as numbers
     if raw.dtype.kind not in "iuf":
-        raise ValueError(f"action: expected {ACTION_SIZE} numbers (real), got {quote(action)} (dtype {raw.dtype})")
+        raise ValueError(f"{key}: expected {count} numbers (real), got {quote(action)} (dtype {raw.dtype})")
     array = raw.astype(np.float64)  # a copy: the caller's action is never modified
-    if array.shape != (ACTION_SIZE,):
-        raise ValueError(f"action: expected shape ({ACTION_SIZE},), got shape {array.shape}: {array.tolist()}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"action: values must be finite, got {array.tolist()}")
+    if array.shape != shape:
+        shown = f": {array.tolist()}" if array.size <= ACTION_SIZE else ""
+        raise ValueError(f"{key}: expected shape {shape}, got shape {array.shape}{shown}")
+    finite = np.isfinite(array)
+    if not finite.all():
+        where = array.tolist() if batch is None else f"env(s) {np.flatnonzero(~finite.all(axis=1))[:8].tolist()}"
+        raise ValueError(f"{key}: values must be finite, got {where}")
     return np.clip(array, -1.0, 1.0)
 
 

@@ -89,24 +89,22 @@ def pointer_row(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray | None
     return row
 
 
-@intrinsic
-def _float64_pointer(typingctx, address):
-    signature = types.CPointer(types.float64)(types.int64)
+def _pointer_to(element):
+    """An intrinsic ``address (int64) -> element*``, for ``numba.carray``."""
+    pointer = types.CPointer(element)
 
-    def codegen(context, builder, sig, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+    @intrinsic
+    def cast(typingctx, address):
+        def codegen(context, builder, sig, args):
+            return builder.inttoptr(args[0], context.get_value_type(pointer))
 
-    return signature, codegen
+        return pointer(types.int64), codegen
+
+    return cast
 
 
-@intrinsic
-def _int32_pointer(typingctx, address):
-    signature = types.CPointer(types.int32)(types.int64)
-
-    def codegen(context, builder, sig, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int32)))
-
-    return signature, codegen
+_float64_pointer = _pointer_to(types.float64)
+_int32_pointer = _pointer_to(types.int32)
 
 
 @njit(cache=True)
