@@ -2,8 +2,8 @@
 # rl-zoo style: one flat mapping, every key explicit (agents/config.py validates it: an
 # unknown key or a bad value is a ValueError naming the key). Steps are env (policy) steps
 # at 50 Hz, summed over the n_envs envs. Budget: 200k steps = 93 episodes of 43 s; PPO
-# trains at about 900 steps/s on a 2-core CPU, so this run (training, evaluations and the
-# final 3-episode comparison) takes about 5 min.
+# trains at about 2800 steps/s on a 2-core CPU with the 16 batched envs, so this run
+# (training, evaluations and the final 3-episode comparison) takes about 2 min.
 # --- environment
 env_id: ODQuad-GraspTransport-v0
 action_mode: residual            # residual: action 0 = the analytic controller (action_net starts near 0)
