@@ -1,7 +1,8 @@
-# Pilot of the learning study (issue #13): residual PPO on ODQuad-GraspTransport-v0, nominal plant and
-# realistic model mismatch (docs/mismatch.md), 5 training seeds x 200k steps each (the default config's
-# budget; the study itself asks for up to 1M). Run: python -m agents.sweep configs/sweeps/grasp_mismatch_pilot.yaml,
-# then python -m agents.evaluate --sweep runs/sweeps/grasp_mismatch_pilot --episodes 20 --skip 3.
+# Pilot of the learning study: residual PPO on ODQuad-GraspTransport-v0, on the nominal plant and
+# with realistic model mismatch (docs/mismatch.md; also with a smaller residual range), 5 training
+# seeds x 200k steps each (the default config's budget; the study itself asks for up to 1M).
+# Run: python -m agents.sweep configs/sweeps/grasp_mismatch_pilot.yaml, then
+# python -m agents.evaluate --sweep runs/sweeps/grasp_mismatch_pilot --episodes 20 --skip 3.
 base_config: configs/ppo_residual_grasp.yaml   # paths are relative to the folder the command runs in
 output: runs/sweeps/grasp_mismatch_pilot
 seeds: [0, 1, 2, 3, 4]                         # training seeds; every config runs once per seed
@@ -11,3 +12,4 @@ max_concurrent: null                           # null: as many trials at once as
 configs:                                       # name -> overrides of the base
   nominal: {}
   mismatch: {env_overrides.model_mismatch: {enabled: true}}
+  mismatch_scale003: {env_overrides.model_mismatch: {enabled: true}, env_overrides.residual_scale: 0.03}
