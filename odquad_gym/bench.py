@@ -39,6 +39,7 @@ import numpy as np
 from numba import njit, prange
 
 from odquad_gym.cli import ArgumentParser, output_file
+from odquad_gym.fast.mujoco_c import P
 
 SIMULATED_SECONDS = 60.0
 ENV_ID = "ODQuad-GraspTransport-v0"
@@ -200,17 +201,17 @@ def vec_env_steps_per_s(steps: int) -> dict[str, Any]:
 
 @njit(parallel=True, nogil=True)
 def _bare_steps(mj_step, pointers, n_steps):
-    """``n_steps`` mj_step calls of every MjData in ``pointers`` (POINTERS rows), over the cores."""
+    """``n_steps`` mj_step calls of every MjData in ``pointers`` (``mujoco_c.POINTERS`` rows), over the cores."""
     for e in prange(pointers.shape[0]):
         for _ in range(n_steps):
-            mj_step(pointers[e, 0], pointers[e, 1])
+            mj_step(pointers[e, P.MODEL], pointers[e, P.DATA])
 
 
 @njit(nogil=True)
 def _bare_steps_one_thread(mj_step, pointers, n_steps):
     for e in range(pointers.shape[0]):
         for _ in range(n_steps):
-            mj_step(pointers[e, 0], pointers[e, 1])
+            mj_step(pointers[e, P.MODEL], pointers[e, P.DATA])
 
 
 def _floor_sample(envs, n_steps: int) -> tuple[float, float]:

@@ -136,7 +136,6 @@ class ODQuadVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = None
-        self._started = False
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._observations = np.zeros((self.num_envs, first.layout.size), dtype=np.float32)
         self._episode_steps = np.zeros(self.num_envs, dtype=np.int64)  # policy steps of each env's episode
@@ -150,8 +149,6 @@ class ODQuadVectorEnv(VectorEnv):
             mask = np.asarray(options["reset_mask"], dtype=bool)
             if mask.shape != (self.num_envs,):
                 raise ValueError(f"options.reset_mask: expected {self.num_envs} booleans, got shape {mask.shape}")
-        elif not self._started:
-            self._started = True
         seeds = self._seeds(seed)
         infos = self._blank_infos()
         for e in np.flatnonzero(mask):
@@ -174,8 +171,6 @@ class ODQuadVectorEnv(VectorEnv):
         return seeds
 
     def step(self, actions):
-        if not self._started and not any(env.episode is not None for env in self.envs):
-            raise RuntimeError("ODQuadVectorEnv: call reset() before step()")
         actions = validate_action(actions, batch=self.num_envs)
         n = self.num_envs
         rewards = np.zeros(n)
@@ -298,7 +293,7 @@ class ODQuadVectorEnv(VectorEnv):
             if grasped:
                 infos["wrench_true"][e] = env.plant.contact_wrench()
             infos["faults"][e] = env._active_faults()
-            infos["mismatch"][e] = env._mismatch_info  # the episode's values, read-only for the batch
+            infos["mismatch"][e] = env.mismatch_info()
         for i, name in enumerate(REWARD_TERMS):
             infos["reward_terms"][name][rows] = terms[rows, i]
             infos["reward_terms"][f"_{name}"][rows] = True

@@ -406,6 +406,10 @@ class ODQuadEnv(gym.Env):
             faults["gust"] = {"force": float(np.linalg.norm(wind.gust)), "start": wind.gust_start, "end": wind.gust_end}
         return faults
 
+    def mismatch_info(self) -> dict:
+        """``info["mismatch"]``: the episode's plant (a fresh copy, so that no two infos share it), ``{}`` when off."""
+        return copy.deepcopy(self._mismatch_info) if self._mismatch_info else {}
+
     def _info(self, errors: np.ndarray, terms: dict, reason: str) -> dict:
         """The step's info from the true errors (``step_kernel.ERRORS`` row) and the held values."""
         held = self.held
@@ -423,5 +427,5 @@ class ODQuadEnv(gym.Env):
             "termination_reason": reason,
             "grasped": self.plant.grasped,
             "faults": self._active_faults(),
-            "mismatch": copy.deepcopy(self._mismatch_info) if self._mismatch_info else {},
+            "mismatch": self.mismatch_info(),
         }
