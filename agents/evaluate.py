@@ -311,7 +311,9 @@ def make_vector_env(env_id: str, action_mode: str, overrides: Mapping[str, Any],
     kwargs: dict[str, Any] = {"action_mode": action_mode, **dict(overrides)}
     if max_episode_steps is not None:
         kwargs["max_episode_steps"] = int(max_episode_steps)
-    return gym.make_vec(env_id, num_envs=-(-episodes // rounds), vectorization_mode="vector_entry_point",
+    import odquad_gym
+
+    return gym.make_vec(odquad_gym.env_id_for_mode(env_id, action_mode), num_envs=-(-episodes // rounds), vectorization_mode="vector_entry_point",
                         autoreset_mode=AutoresetMode.DISABLED, **kwargs)
 
 

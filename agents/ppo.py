@@ -54,16 +54,23 @@ def make_schedule(spec: float | Mapping[str, Any] | None):
 def make_env(
     env_id: str, action_mode: str, overrides: Mapping[str, Any] | None = None, max_episode_steps: int | None = None
 ) -> gym.Env:
-    """``gym.make`` with the run's settings; a bad override is a ValueError naming ``env_overrides``."""
-    import odquad_gym  # noqa: F401 - registers the ids
+    """``gym.make`` with the run's settings (``env_id``'s id for ``action_mode``:
+    ``odquad_gym.env_id_for_mode``); a bad override is a ValueError naming ``env_overrides``."""
+    import odquad_gym  # registers the ids
 
     kwargs: dict[str, Any] = {"action_mode": action_mode, **dict(overrides or {})}
     if max_episode_steps is not None:
         kwargs["max_episode_steps"] = int(max_episode_steps)
+    from odquad_gym.envs.odquad_env import short_time_limit
+
     try:
-        return gym.make(env_id, **kwargs)
+        env = gym.make(odquad_gym.env_id_for_mode(env_id, action_mode), **kwargs)
     except ValueError as error:
         raise ValueError(f"env_overrides: {error}") from None
+    if short := short_time_limit(getattr(env, "_max_episode_steps", None), env.unwrapped.max_episode_steps):
+        env.close()
+        raise ValueError(f"max_episode_steps: {short}")
+    return env
 
 
 class EnvFactory:

@@ -36,13 +36,13 @@ class BatchedVecEnv(VecEnv):
         overrides: Mapping[str, Any] | None = None,
         max_episode_steps: int | None = None,
     ) -> None:
-        import odquad_gym  # noqa: F401 - registers the ids
+        import odquad_gym  # registers the ids
 
         kwargs: dict[str, Any] = {"action_mode": action_mode, **dict(overrides or {})}
         if max_episode_steps is not None:
             kwargs["max_episode_steps"] = int(max_episode_steps)
         self.vector_env = gym.make_vec(
-            env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", autoreset_mode=AutoresetMode.SAME_STEP,
+            odquad_gym.env_id_for_mode(env_id, action_mode), num_envs=n_envs, vectorization_mode="vector_entry_point", autoreset_mode=AutoresetMode.SAME_STEP,
             **kwargs,
         )  # fmt: skip
         super().__init__(n_envs, self.vector_env.single_observation_space, self.vector_env.single_action_space)

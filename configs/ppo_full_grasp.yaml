@@ -2,13 +2,13 @@
 # (the analytic controller still runs and is observed, obs baseline_command, but is not applied).
 # rl-zoo style: one flat mapping, every key explicit (agents/config.py validates it: an
 # unknown key or a bad value is a ValueError naming the key). Steps are env (policy) steps
-# at 50 Hz, summed over the n_envs envs. Learning the whole controller from scratch needs
-# far more steps than a residual: 2M steps = 930 episodes of 43 s.
+# at the full mode's 500 Hz, summed over the n_envs envs: 2M steps = 93 episodes of 43 s.
+# The hyperparameters are ppo_full_hover.yaml's.
 # --- environment
 env_id: ODQuad-GraspTransport-v0
 action_mode: full                # full: action -> [0, 12] N thrusts, [-7, 7] N m torques (affine)
 env_overrides: {}                # configs/env/grasp_transport.yaml keys, e.g. {residual_scale: 0.1}
-max_episode_steps: null          # null: the registry's (2150); set it when env_overrides lengthen episodes
+max_episode_steps: null          # null: the registry's (21500 for full actions); set it when env_overrides lengthen episodes
 # --- run
 seed: 0
 total_timesteps: 2000000         # overall target of the run (also the target of --resume)
@@ -23,11 +23,11 @@ normalize:                       # VecNormalize
   clip_obs: 10.0
   clip_reward: 10.0
 eval:                            # EvalCallback on a separate env, training statistics copied in
-  freq: 200000                   # total env steps between evaluations (0 = off)
+  freq: 250000                   # total env steps between evaluations (0 = off)
   episodes: 2                    # the same episodes every time (seeds from eval.seed)
   deterministic: true
   seed: 10000
-checkpoint_freq: 200000          # total env steps between checkpoints (model + stats; 0 = off)
+checkpoint_freq: 250000          # total env steps between checkpoints (model + stats; 0 = off)
 checkpoint_minutes: 5.0          # wall-clock minutes between checkpoints (and one at the first rollout end; 0 = off)
 comparison:                      # printed at the end: policy vs analytic controller with/without compensation
   episodes: 3                    # held-out seeds comparison.seed + i (0 = skip)
@@ -35,10 +35,10 @@ comparison:                      # printed at the end: policy vs analytic contro
 # --- PPO hyperparameters (stable_baselines3.PPO)
 policy: MlpPolicy
 learning_rate: {type: linear, initial: 3.0e-4, final: 0.0}   # or a number; {type: constant, value: x}
-n_steps: 256                     # per env; rollout = n_steps x n_envs = 4096 steps
-batch_size: 512
+n_steps: 512                     # per env; rollout = n_steps x n_envs = 8192 steps (1 s per env)
+batch_size: 1024
 n_epochs: 10
-gamma: 0.995                     # 200-step (4 s) horizon at 50 Hz
+gamma: 0.998                     # 500-step (1 s) horizon at 500 Hz
 gae_lambda: 0.95
 clip_range: 0.2                  # a number or a schedule mapping
 clip_range_vf: null

@@ -6,6 +6,7 @@ loaded only when an env is made)::
     import gymnasium as gym, odquad_gym
     env = gym.make("ODQuad-Hover-v0", action_mode="residual")
     envs = gym.make_vec("ODQuad-Hover-v0", num_envs=16)   # odquad_gym.vector: one compiled call per step
+    env = gym.make("ODQuad-Hover-Full-v0")                # full actions at their default 500 Hz
 
 See ``odquad_gym.envs.odquad_env.ODQuadEnv`` for the action, observation, reward and
 episode definitions, and ``configs/env/*.yaml`` for the configuration keys.
@@ -27,7 +28,12 @@ from gymnasium.envs.registration import register, registry
 
 ENTRY_POINT = "odquad_gym.envs.odquad_env:ODQuadEnv"
 VECTOR_ENTRY_POINT = "odquad_gym.vector:ODQuadVectorEnv"  # gym.make_vec(id, num_envs=N)
-POLICY_RATE_HZ = 50  # default policy rate of configs/env/*.yaml
+# Default policy rate of each action mode (``policy_rate_hz: null`` in configs/env/*.yaml).
+# Residual: the controller stabilizes every 1 kHz step, the policy only corrects it.
+# Full: the policy is the stabilizing controller; driven through the full-action
+# interface, the analytic controller itself completes 10 % of Hover episodes at 50 Hz and
+# 100 % of Hover and GraspTransport at 500 Hz (docs/results/full_action_rates.json).
+POLICY_RATE_HZ = {"residual": 50, "full": 500}
 
 # id -> (task, default episode duration in s); max_episode_steps = duration * policy rate.
 # tests/test_envs.py checks these against the config files.
@@ -37,14 +43,40 @@ ENVIRONMENTS = {
     "ODQuad-GraspTransport-v0": ("grasp_transport", 43.0),  # the grasp-transport trajectory's length
 }
 
-for _env_id, (_task, _duration) in ENVIRONMENTS.items():
-    if _env_id not in registry:
-        register(
-            id=_env_id,
-            entry_point=ENTRY_POINT,
-            vector_entry_point=VECTOR_ENTRY_POINT,
-            kwargs={"task": _task},
-            max_episode_steps=round(_duration * POLICY_RATE_HZ),
-        )
 
-__all__ = ["ENVIRONMENTS"]
+def full_action_id(env_id: str) -> str:
+    """The id of a task's full-action env: ``ODQuad-Hover-v0`` -> ``ODQuad-Hover-Full-v0``.
+
+    Its own id, because the time limit is counted in policy steps and the full mode's
+    default rate is ten times the residual's."""
+    name, version = env_id.rsplit("-", 1)
+    return f"{name}-Full-{version}"
+
+
+# full-action id -> its task's residual id
+FULL_ACTION_ENVIRONMENTS = {full_action_id(env_id): env_id for env_id in ENVIRONMENTS}
+
+
+def env_id_for_mode(env_id: str, action_mode: str) -> str:
+    """The registered id of ``env_id``'s task for ``action_mode`` (any other id unchanged).
+
+    ``agents`` makes its envs through it, so a run config names the task
+    (``ODQuad-Hover-v0``) and the action mode, and gets the time limit of the mode."""
+    if action_mode == "full" and env_id in ENVIRONMENTS:
+        return full_action_id(env_id)
+    if action_mode == "residual" and env_id in FULL_ACTION_ENVIRONMENTS:
+        return FULL_ACTION_ENVIRONMENTS[env_id]
+    return env_id
+
+for _env_id, (_task, _duration) in ENVIRONMENTS.items():
+    for _mode, _id in (("residual", _env_id), ("full", full_action_id(_env_id))):
+        if _id not in registry:
+            register(
+                id=_id,
+                entry_point=ENTRY_POINT,
+                vector_entry_point=VECTOR_ENTRY_POINT,
+                kwargs={"task": _task, "action_mode": _mode},
+                max_episode_steps=round(_duration * POLICY_RATE_HZ[_mode]),
+            )
+
+__all__ = ["ENVIRONMENTS", "FULL_ACTION_ENVIRONMENTS", "POLICY_RATE_HZ", "env_id_for_mode", "full_action_id"]

@@ -53,13 +53,14 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
+from gymnasium import logger
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from odquad_gym.config import quote
 from odquad_gym.envs import step_kernel
 from odquad_gym.envs.action_modes import ACTION_SIZE, validate_action
-from odquad_gym.envs.odquad_env import ODQuadEnv
+from odquad_gym.envs.odquad_env import ODQuadEnv, short_time_limit
 from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
 from odquad_gym.envs.step_kernel import ERRORS, H
 from odquad_gym.fast import loop_kernels as kernels
@@ -125,6 +126,8 @@ class ODQuadVectorEnv(VectorEnv):
         first = self.envs[0]
         self.metadata["render_fps"] = first.policy_rate_hz
         self.time_limit = None if max_episode_steps is None else int(max_episode_steps)
+        if short := short_time_limit(self.time_limit, first.max_episode_steps):
+            logger.warn(short)
         self.batch = BatchedClosedLoop([env.loop for env in self.envs])
         self.held = np.stack([env.held for env in self.envs])
         for row, env in zip(self.held, self.envs):

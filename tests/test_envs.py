@@ -64,15 +64,47 @@ def test_env_checkers_pass_without_warnings(env_id, mode):
 
 def test_registry_matches_config():
     for env_id, (task, duration) in odquad_gym.ENVIRONMENTS.items():
-        env = gym.make(env_id)
-        spec = gym.spec(env_id)
-        assert spec.entry_point == "odquad_gym.envs.odquad_env:ODQuadEnv"
-        assert spec.kwargs["task"] == task
-        assert env.unwrapped.episode_duration == pytest.approx(duration)
-        assert spec.max_episode_steps == env.unwrapped.max_episode_steps == round(duration * 50)
-        assert env.unwrapped.dt == pytest.approx(0.02)
-        assert env.metadata["render_fps"] == 50
-        env.close()
+        for id_, mode in ((env_id, "residual"), (odquad_gym.full_action_id(env_id), "full")):
+            rate = odquad_gym.POLICY_RATE_HZ[mode]
+            env = gym.make(id_)
+            spec = gym.spec(id_)
+            assert spec.entry_point == "odquad_gym.envs.odquad_env:ODQuadEnv"
+            assert spec.kwargs == {"task": task, "action_mode": mode}
+            assert env.unwrapped.episode_duration == pytest.approx(duration)
+            assert spec.max_episode_steps == env.unwrapped.max_episode_steps == round(duration * rate)
+            assert env.unwrapped.dt == pytest.approx(1.0 / rate)
+            assert env.metadata["render_fps"] == rate
+            env.close()
+    assert odquad_gym.POLICY_RATE_HZ == {"residual": 50, "full": 500}
+
+
+def test_policy_rate_defaults_to_the_action_modes_and_an_explicit_rate_wins():
+    full = gym.make("ODQuad-Hover-v0", action_mode="full", max_episode_steps=5000).unwrapped
+    assert full.policy_rate_hz == full.config["policy_rate_hz"] == 500
+    assert full.control_steps_per_action == 2
+    chosen = gym.make("ODQuad-Hover-Full-v0", policy_rate_hz=250).unwrapped
+    assert chosen.policy_rate_hz == 250 and chosen.max_episode_steps == 2500
+    residual = gym.make("ODQuad-Hover-v0").unwrapped
+    assert residual.policy_rate_hz == 50 and residual.action_mode.name == "residual"
+
+
+def test_a_time_limit_shorter_than_the_episode_warns_in_the_vector_env_and_stops_a_run():
+    from agents.ppo import make_env
+
+    short = r"TimeLimit \(500 steps\) ends episodes before their 5000 steps"
+    with pytest.warns(UserWarning, match=short):  # the residual id's 500 steps at 500 Hz
+        gym.make_vec("ODQuad-Hover-v0", num_envs=2, action_mode="full").close()
+    with pytest.raises(ValueError, match=r"max_episode_steps: the TimeLimit \(5000 steps\) ends episodes before"):
+        make_env("ODQuad-Hover-Full-v0", "full", {"policy_rate_hz": 1000})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym.make_vec("ODQuad-Hover-Full-v0", num_envs=2).close()
+        gym.make_vec("ODQuad-Hover-v0", num_envs=2).close()
+    assert make_env("ODQuad-Hover-v0", "full", max_episode_steps=5000).unwrapped.max_episode_steps == 5000
+    # agents names the task and the mode: the residual id's task with full actions is the Full id
+    assert make_env("ODQuad-Hover-v0", "full").spec.id == "ODQuad-Hover-Full-v0"
+    assert make_env("ODQuad-Hover-Full-v0", "residual").spec.id == "ODQuad-Hover-v0"
+    assert make_env("ODQuad-Hover-Full-v0", "full").unwrapped.policy_rate_hz == 500
 
 
 def test_docstring_documents_the_layout():
@@ -287,7 +319,7 @@ def test_thrust_cut_terminates(hover_point, reason):
     env = make("ODQuad-Hover-v0", "full", trajectory=Hover(hover_point), wind_force_max=0.0, gust_force_max=0.0)
     env.reset(seed=0)
     no_thrust = np.array([-1, -1, -1, -1, 0, 0], dtype=np.float32)  # 0 N per rotor, 0 N m per servo
-    for _ in range(50):
+    for _ in range(round(1.0 / env.unwrapped.dt)):  # 1 s: a fall from 0.8 m takes 0.4 s
         _, _, terminated, truncated, info = env.step(no_thrust)
         if terminated:
             break

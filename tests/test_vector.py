@@ -29,7 +29,7 @@ FAULTY = {
 }
 CASES = {
     "hover_residual": ("ODQuad-Hover-v0", "residual", {"episode_duration": 1.5}),
-    "hover_full": ("ODQuad-Hover-v0", "full", {"episode_duration": 1.0}),
+    "hover_full": ("ODQuad-Hover-Full-v0", "full", {"episode_duration": 0.2}),  # 100 steps at 500 Hz
     "track_faults": ("ODQuad-Track-v0", "residual", {"episode_duration": 2.0, **FAULTY}),
     "grasp_through_the_grasp": ("ODQuad-GraspTransport-v0", "residual", {}),
 }

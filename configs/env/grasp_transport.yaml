@@ -1,6 +1,6 @@
 # ODQuad-GraspTransport-v0: grasp an unknown object and carry it (odquad_gym.tasks.grasp_transport). Units on every line.
 # --- timing
-policy_rate_hz: 50                       # Hz, policy (action) rate; must divide the 1000 Hz control rate
+policy_rate_hz: null                     # Hz, policy (action) rate, dividing the 1000 Hz control rate; null: 50 residual, 500 full
 episode_duration: null                   # s, episode length; null = the trajectory duration (43 s, 2150 steps)
 # --- vehicle, controller, sensors
 motor_lag: true                          # plant models the 20 ms rotor thrust lag

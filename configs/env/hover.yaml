@@ -1,7 +1,7 @@
 # ODQuad-Hover-v0: hold a randomized hover pose (odquad_gym.tasks.hover). Units on every line.
 # --- timing
-policy_rate_hz: 50                       # Hz, policy (action) rate; must divide the 1000 Hz control rate
-episode_duration: 10.0                   # s, episode length (500 policy steps at 50 Hz)
+policy_rate_hz: null                     # Hz, policy (action) rate, dividing the 1000 Hz control rate; null: 50 residual, 500 full
+episode_duration: 10.0                   # s, episode length (500 policy steps at 50 Hz, 5000 at 500 Hz)
 # --- vehicle, controller, sensors
 motor_lag: true                          # plant models the 20 ms rotor thrust lag
 wrench_compensation: true                # baseline feeds the observer's wrench estimate back

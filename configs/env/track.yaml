@@ -1,6 +1,6 @@
 # ODQuad-Track-v0: track a randomized sum-of-sines 6-DoF trajectory (odquad_gym.tasks.track). Units on every line.
 # --- timing
-policy_rate_hz: 50                       # Hz, policy (action) rate; must divide the 1000 Hz control rate
+policy_rate_hz: null                     # Hz, policy (action) rate, dividing the 1000 Hz control rate; null: 50 residual, 500 full
 episode_duration: 20.0                   # s, episode length (1000 policy steps at 50 Hz)
 # --- vehicle, controller, sensors
 motor_lag: true                          # plant models the 20 ms rotor thrust lag

@@ -74,7 +74,7 @@ def controller_settings(key: str, value: Any) -> ControllerConfig:
 # ----------------------------------------------------------------- schema
 COMMON_SCHEMA: dict[str, Validator] = {
     # timing
-    "policy_rate_hz": policy_rate,
+    "policy_rate_hz": optional(policy_rate),  # None: the action mode's (odquad_gym.POLICY_RATE_HZ)
     "episode_duration": optional(number(0.0, 3600.0, low_open=True)),
     # vehicle, controller, sensors
     "motor_lag": boolean(),

@@ -12,6 +12,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from odquad_gym import POLICY_RATE_HZ
 from odquad_gym.envs import step_kernel
 from odquad_gym.envs.action_modes import action_space, make_action_mode, validate_action
 from odquad_gym.envs.env_config import CONTROL_RATE_HZ, load_env_config
@@ -35,6 +36,20 @@ def vehicle_collision_geoms(plant) -> np.ndarray:
     return np.isin(model.geom_bodyid, bodies) & (model.geom_contype != 0)
 
 
+def short_time_limit(time_limit: int | None, episode_steps: int) -> str:
+    """Why a TimeLimit would end every episode before its own length ("" when it does not).
+
+    E.g. ``gym.make("ODQuad-Hover-v0", action_mode="full")``: the id's limit (500 steps) is
+    counted at the residual mode's 50 Hz, and the full mode's default rate is 500 Hz. The
+    vector env warns with it; ``agents`` refuses such a run. (A single env cannot see the
+    TimeLimit that ``gym.make`` wraps around it.)"""
+    if time_limit is None or time_limit >= episode_steps:
+        return ""
+    return (f"the TimeLimit ({time_limit} steps) ends episodes before their {episode_steps} steps "
+            f"(episode_duration x policy_rate_hz): pass max_episode_steps={episode_steps}, "
+            "or use an ODQuad-*-Full-v0 id for full actions")
+
+
 class ODQuadEnv(gym.Env):
     """ODQuad omnidirectional quadrotor (2-axis gimbal, +-25 deg) flying a task with a learned command.
 
@@ -53,12 +68,16 @@ class ODQuadEnv(gym.Env):
     observation layout, reward and termination are in ``observation.py`` and ``reward.py``.
 
     **Timing.** Physics and controller at 1 kHz (plant timestep 1e-3 s); the policy acts
-    at ``policy_rate_hz`` in both action modes (default 50 Hz, must divide 1000; a
-    full-mode policy stabilizes the attitude itself, so a higher rate, e.g. 250 Hz, may
-    suit it). ``env.unwrapped.dt`` is the policy period (0.02 s). The action is held for
-    the ``1000 / policy_rate_hz`` control steps of the period; the baseline controller and
-    the observer run at every one.
+    at ``policy_rate_hz`` (must divide 1000; ``None``, the default, is the action mode's
+    rate, ``odquad_gym.POLICY_RATE_HZ``: 50 Hz residual, 500 Hz full: a full-mode policy
+    is the stabilizing controller, and the analytic controller itself, driven through the
+    full-action interface, completes 10 % of Hover episodes at 50 Hz and 100 % of Hover
+    and GraspTransport at 500 Hz). ``env.unwrapped.dt`` is the policy period (0.02 s
+    residual, 0.002 s full). The action is held for the ``1000 / policy_rate_hz`` control
+    steps of the period; the baseline controller and the observer run at every one.
     The wind force is updated, and faults start, at the start of each policy period.
+    Full actions have their own ids, ``ODQuad-<Task>-Full-v0`` (``action_mode="full"``,
+    the time limit counted at 500 Hz).
 
     **Action** ``Box(-1, 1, (6,), float32)``, both modes:
 
@@ -130,10 +149,11 @@ class ODQuadEnv(gym.Env):
     the ground or the table; ``terminate_on_collision``), ``"position_error"`` (|p_d - p| >
     ``max_position_error`` 1 m), ``"attitude_error"`` (|wrap(phi_d - phi)| >
     ``max_attitude_error_deg`` 45 deg). ``truncated`` only from the time limit: the
-    registry's TimeLimit (``max_episode_steps`` = default duration x policy rate: 500,
-    1000, 2150) and, so that ``episode_duration`` / ``policy_rate_hz`` overrides take
+    registry's TimeLimit (``max_episode_steps`` = default duration x default policy rate:
+    500, 1000, 2150 for the residual ids, 5000, 10000, 21500 for the Full ids) and, so that ``episode_duration`` / ``policy_rate_hz`` overrides take
     effect, the env itself after ``round(episode_duration * policy_rate_hz)`` steps
-    (pass ``max_episode_steps=`` to ``gym.make`` when an override makes episodes longer).
+    (pass ``max_episode_steps=`` to ``gym.make`` when an override, or ``action_mode="full"``
+    on a residual id, makes episodes longer: ``short_time_limit``).
     A trajectory callable that returns a bad value (wrong shape, non-finite) raises
     ``ValueError`` at reset (probed over the episode) or at the step that meets it; the
     episode is then over (step() raises ``RuntimeError`` until reset).
@@ -193,7 +213,12 @@ class ODQuadEnv(gym.Env):
     * v0: first release (44-value observation, 7 reward terms, residual and full action
       modes, hover / track / grasp-transport tasks, optional faults). Later additions that
       leave every v0 episode unchanged: ``model_mismatch`` and ``sensor_noise.pose_latency``
-      (off by default), ``info["mismatch"]``, the vector entry point.
+      (off by default), ``info["mismatch"]``, the vector entry point. One change: the
+      full mode's default policy rate is 500 Hz (was 50 Hz, at which the analytic
+      controller itself loses 90 % of Hover episodes through the interface;
+      ``policy_rate_hz=50`` restores it), with the ``-Full-v0`` ids. A run folder of a
+      full-mode policy trained at 50 Hz is refused at another rate ("trained at 50 Hz,
+      evaluated at 500 Hz").
     """
 
     metadata: ClassVar[dict] = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
@@ -239,6 +264,8 @@ class ODQuadEnv(gym.Env):
         self.observation_space = spaces.Box(-clip, clip, (self.layout.size,), np.float32)
         self.action_space = action_space()
         self.step_constants = step_kernel.step_constants(self.config, self.params, self.layout, lower, upper)
+        # None: the action mode's default; the resolved rate is what the config records
+        self.config["policy_rate_hz"] = self.config["policy_rate_hz"] or POLICY_RATE_HZ[action_mode]
         self.policy_rate_hz = self.config["policy_rate_hz"]
         self.control_steps_per_action = CONTROL_RATE_HZ // self.policy_rate_hz
         self.episode_duration = self.task.duration(self.config)
