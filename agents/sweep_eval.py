@@ -27,8 +27,9 @@ means, the table) and each config's ``comparison.json`` under ``<out>/<config>/`
 
 from __future__ import annotations
 
+import json
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +38,7 @@ import numpy as np
 from agents import run_folder as rf
 from agents import statistics as st
 from agents.sweep import CONFIGS_DIR, FINISHED, read_index
+from odquad_gym.cli import ArgumentParser, fail
 
 OUTPUT_FILE = "sweep_evaluation.json"
 PLOT_FILE = "sweep_evaluation.png"
@@ -71,6 +73,7 @@ def aggregate_config(
     success = _scores(comparison, policy_names, "success")
     row["success"] = st.stratified_bootstrap_ci(success, "mean", reps, seed=seed).to_json()
     row["per_seed"] = {"success": success.mean(axis=1).tolist()}
+    row["analytic_success"] = float(_scores(comparison, [ANALYTIC_AGENT], "success").mean())
     for key in ERROR_METRICS:
         policy, reference = _flown_by_all(comparison, policy_names, key)
         row[f"{key}_episodes"] = policy.shape[1]
@@ -131,6 +134,52 @@ def format_sweep_table(result: Mapping[str, Any]) -> str:
         f"{result['seed'] + result['episodes'] - 1}); value [95 % stratified-bootstrap CI over training seeds]"
     )
     return "\n".join([title, *lines])
+
+
+def markdown_table(results: Mapping[str, Mapping[str, Any]]) -> str:
+    """The README's results table: one row per config of each ``sweep_evaluation.json``
+    content in ``results`` (label -> content), every number from the file."""
+
+    def cell(estimate: Mapping[str, float] | None, decimals: int, unit: str = "") -> str:
+        return "–" if estimate is None else _cell(estimate, decimals, unit).replace("-", "−")
+
+    def plain(value: float | None, decimals: int) -> str:
+        return "–" if value is None else f"{value:.{decimals}f}"
+
+    lines = [
+        "| sweep / config | seeds × episodes | success %, policy (controller) | pos RMS mm, policy (controller) "
+        "| att RMS deg, policy (controller) | paired pos change | paired att change | P(pos better) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for label, result in results.items():
+        for name, row in result["configs"].items():
+            lines.append(
+                f"| {label} / {name} | {row['seeds']} × {row['episodes']} "
+                f"| {cell(row['success'], 0)} ({plain(row.get('analytic_success'), 0)}) "
+                f"| {cell(row['pos_rms_mm'], 2)} ({plain(row['analytic_pos_rms_mm'], 2)}) "
+                f"| {cell(row['att_rms_deg'], 3)} ({plain(row['analytic_att_rms_deg'], 3)}) "
+                f"| {cell(row['d_pos_rms_pct'], 1, '%')} | {cell(row['d_att_rms_pct'], 1, '%')} "
+                f"| {cell(row['p_improve_pos'], 2)} |"
+            )
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m agents.sweep_eval FILE [FILE ...]``: the markdown table of sweep evaluations."""
+    parser = ArgumentParser(prog="python -m agents.sweep_eval", description=main.__doc__)
+    parser.add_argument("files", nargs="+", metavar="FILE", help="sweep_evaluation.json files (agents.evaluate --sweep)")
+    args = parser.parse_args(argv)
+    results = {}
+    for name in args.files:
+        path = Path(name)
+        try:
+            result = json.loads(path.read_text())
+            results[path.parent.name] = result
+            table = markdown_table(results)
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            return fail(parser.prog, f"{name}: not a readable sweep evaluation ({type(error).__name__}: {str(error)[:80]})")
+    print(table)
+    return 0
 
 
 def evaluate_sweep(
@@ -288,4 +337,8 @@ def write_sweep_plots(result: Mapping[str, Any], out: Path) -> None:
     plt.close(figure)
 
 
-__all__ = ["aggregate_config", "evaluate_sweep", "format_sweep_table", "write_sweep_plots"]
+__all__ = ["aggregate_config", "evaluate_sweep", "format_sweep_table", "markdown_table", "write_sweep_plots"]
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -79,3 +79,25 @@ def test_paired_percent_difference():
 def test_bad_input_is_a_value_error(call, message):
     with pytest.raises(ValueError, match=message):
         call()
+
+
+def test_the_readme_table_comes_from_the_evaluation_file(tmp_path, capsys):
+    from agents.sweep_eval import main, markdown_table
+
+    def estimate(value, low, high):
+        return {"value": value, "ci_low": low, "ci_high": high}
+
+    row = {"seeds": 5, "episodes": 20, "success": estimate(90.0, 85.0, 95.0), "analytic_success": 70.0,
+           "pos_rms_mm": estimate(4.0, 3.5, 4.5), "analytic_pos_rms_mm": 6.0,
+           "att_rms_deg": estimate(0.2, 0.15, 0.25), "analytic_att_rms_deg": 0.3,
+           "d_pos_rms_pct": estimate(-33.3, -40.0, -25.0), "d_att_rms_pct": None,
+           "p_improve_pos": estimate(0.8, 0.7, 0.9)}
+    table = markdown_table({"study": {"configs": {"mismatch": row}}})
+    assert table.splitlines()[2] == (
+        "| study / mismatch | 5 × 20 | 90 [85, 95] (70) | 4.00 [3.50, 4.50] (6.00) | 0.200 [0.150, 0.250] (0.300) "
+        "| −33.3 [−40.0, −25.0] % | – | 0.80 [0.70, 0.90] |"
+    )
+    bad = tmp_path / "sweep_evaluation.json"
+    bad.write_text('{"configs": {"x": {}}}')
+    assert main([str(bad)]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
