@@ -147,8 +147,8 @@ def markdown_table(results: Mapping[str, Mapping[str, Any]]) -> str:
         return "–" if value is None else f"{value:.{decimals}f}"
 
     lines = [
-        "| sweep / config | seeds × episodes | success %, policy (controller) | pos RMS mm, policy (controller) "
-        "| att RMS deg, policy (controller) | paired pos change | paired att change | P(pos better) |",
+        ("| sweep / config | seeds × episodes | success %, policy (controller) | pos RMS mm, policy (controller) "
+         "| att RMS deg, policy (controller) | paired pos change | paired att change | P(pos better) |"),
         "|---|---|---|---|---|---|---|---|",
     ]
     for label, result in results.items():
