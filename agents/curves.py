@@ -102,7 +102,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             if not run.is_dir():
                 raise RunFolderError(f"run folder {str(run)!r} {'is not a folder' if run.exists() else 'does not exist'}")
             try:
-                curves[run.name] = read_curves(run)
+                # a sweep's trials are all seed_<s>: then the label is config/seed_<s>
+                label = run.name if sum(r.name == run.name for r in args.runs) == 1 else f"{run.parent.name}/{run.name}"
+                curves[label] = read_curves(run)
             except RunFolderError:
                 raise
             except Exception as error:  # noqa: BLE001 - TensorBoard's reader: any failure is an unreadable file
