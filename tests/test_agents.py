@@ -366,3 +366,26 @@ def test_agents_bench_adds_the_ppo_row_to_the_simulator_table():
     assert "ppo_steps_per_s" in table and "ppo_rollout_fraction" in table
     assert "ppo" not in bench.build_parser().format_help()  # the simulator benchmark knows no PPO
     assert "ppo" in bench.build_parser((*bench.SKIPPABLE, "ppo")).format_help()
+
+
+def test_the_controller_flies_the_full_action_interface_at_its_default_rate_and_not_at_50_hz():
+    """Why the full mode acts at 500 Hz: through the interface (its own command held over the
+    period) the controller holds these hovers at 500 Hz and loses them at 50 Hz."""
+    import gymnasium as gym
+
+    def lost(rate_hz: int) -> int:
+        env = gym.make("ODQuad-Hover-Full-v0", policy_rate_hz=rate_hz, episode_duration=4.0)
+        agent = BaselineAgent.from_env(env)
+        losses = 0
+        for seed in range(3):
+            observation, _ = env.reset(seed=seed)
+            done = False
+            while not done:
+                observation, _, terminated, truncated, _ = env.step(agent.predict(observation)[0])
+                done = terminated or truncated
+            losses += bool(terminated)
+        return losses
+
+    assert gym.make("ODQuad-Hover-Full-v0").unwrapped.policy_rate_hz == 500
+    assert lost(500) == 0
+    assert lost(50) >= 2

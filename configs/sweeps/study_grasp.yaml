@@ -1,7 +1,7 @@
 # The learning study, residual PPO on ODQuad-GraspTransport-v0 with realistic model mismatch
 # (docs/mismatch.md): 5 training seeds x 500k steps each (half the study's 1M cap: what the
 # 2-core machine allowed in the session that ran it; the pilot, grasp_mismatch_pilot.yaml,
-# is the same config at 200k). The nominal plant is the pilot's (200k, 5 seeds).
+# is the same config at 200k). The nominal plant: study_grasp_nominal.yaml.
 # Run: python -m agents.sweep configs/sweeps/study_grasp.yaml, then
 # python -m agents.evaluate --sweep runs/sweeps/study_grasp --episodes 20 --skip 3.
 base_config: configs/ppo_residual_grasp.yaml   # paths are relative to the folder the command runs in
