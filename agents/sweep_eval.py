@@ -9,7 +9,9 @@ the controller, so each policy episode has its controller twin. The scores of a 
 are a matrix (seeds, episodes) per metric; with :mod:`agents.statistics`:
 
 * ``success``: mean over seeds and episodes (a 0/100 score has no interquartile mean)
-  with its 95 % stratified-bootstrap interval;
+  with its 95 % stratified-bootstrap interval; ``success_iqm``: the IQM of the seeds'
+  success rates (rliable's score of a run), resampling the seeds; ``analytic_success``:
+  the controller's rate on the same episodes;
 * ``pos_rms_mm``, ``att_rms_deg``: IQM over seeds x episodes and its 95 % interval, on the
   episodes that the controller and every seed flew past the skipped start (``*_episodes``
   says how many; an episode lost before it has no error and counts in ``success`` only);
@@ -73,6 +75,8 @@ def aggregate_config(
     success = _scores(comparison, policy_names, "success")
     row["success"] = st.stratified_bootstrap_ci(success, "mean", reps, seed=seed).to_json()
     row["per_seed"] = {"success": success.mean(axis=1).tolist()}
+    # rliable's score of a run is its success rate: the IQM over the seeds' rates, resampling seeds
+    row["success_iqm"] = st.stratified_bootstrap_ci(success.mean(axis=1, keepdims=True), "iqm", reps, seed=seed).to_json()
     row["analytic_success"] = float(_scores(comparison, [ANALYTIC_AGENT], "success").mean())
     for key in ERROR_METRICS:
         policy, reference = _flown_by_all(comparison, policy_names, key)
@@ -147,15 +151,17 @@ def markdown_table(results: Mapping[str, Mapping[str, Any]]) -> str:
         return "–" if value is None else f"{value:.{decimals}f}"
 
     lines = [
-        ("| sweep / config | seeds × episodes | success %, policy (controller) | pos RMS mm, policy (controller) "
-         "| att RMS deg, policy (controller) | paired pos change | paired att change | P(pos better) |"),
-        "|---|---|---|---|---|---|---|---|",
+        ("| sweep / config | seeds × episodes | success %, policy (controller) | success %, IQM of the seeds' rates "
+         "| pos RMS mm, policy (controller) | att RMS deg, policy (controller) | paired pos change "
+         "| paired att change | P(pos better) |"),
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for label, result in results.items():
         for name, row in result["configs"].items():
             lines.append(
                 f"| {label} / {name} | {row['seeds']} × {row['episodes']} "
                 f"| {cell(row['success'], 0)} ({plain(row.get('analytic_success'), 0)}) "
+                f"| {cell(row.get('success_iqm'), 0)} "
                 f"| {cell(row['pos_rms_mm'], 2)} ({plain(row['analytic_pos_rms_mm'], 2)}) "
                 f"| {cell(row['att_rms_deg'], 3)} ({plain(row['analytic_att_rms_deg'], 3)}) "
                 f"| {cell(row['d_pos_rms_pct'], 1, '%')} | {cell(row['d_att_rms_pct'], 1, '%')} "

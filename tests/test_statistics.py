@@ -88,16 +88,34 @@ def test_the_readme_table_comes_from_the_evaluation_file(tmp_path, capsys):
         return {"value": value, "ci_low": low, "ci_high": high}
 
     row = {"seeds": 5, "episodes": 20, "success": estimate(90.0, 85.0, 95.0), "analytic_success": 70.0,
+           "success_iqm": estimate(92.0, 80.0, 95.0),
            "pos_rms_mm": estimate(4.0, 3.5, 4.5), "analytic_pos_rms_mm": 6.0,
            "att_rms_deg": estimate(0.2, 0.15, 0.25), "analytic_att_rms_deg": 0.3,
            "d_pos_rms_pct": estimate(-33.3, -40.0, -25.0), "d_att_rms_pct": None,
            "p_improve_pos": estimate(0.8, 0.7, 0.9)}
     table = markdown_table({"study": {"configs": {"mismatch": row}}})
     assert table.splitlines()[2] == (
-        "| study / mismatch | 5 × 20 | 90 [85, 95] (70) | 4.00 [3.50, 4.50] (6.00) | 0.200 [0.150, 0.250] (0.300) "
+        "| study / mismatch | 5 × 20 | 90 [85, 95] (70) | 92 [80, 95] | 4.00 [3.50, 4.50] (6.00) | 0.200 [0.150, 0.250] (0.300) "
         "| −33.3 [−40.0, −25.0] % | – | 0.80 [0.70, 0.90] |"
     )
     bad = tmp_path / "sweep_evaluation.json"
     bad.write_text('{"configs": {"x": {}}}')
     assert main([str(bad)]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_a_configs_success_is_the_mean_and_the_iqm_of_the_seeds_rates():
+    from agents.sweep_eval import aggregate_config
+
+    def episodes(successes, error):
+        return [{"success": bool(s), "pos_rms_mm": error, "att_rms_deg": error} for s in successes]
+
+    wins = {"s0": [1, 1, 1, 1], "s1": [1, 1, 1, 0], "s2": [1, 1, 0, 0], "s3": [1, 0, 0, 0], "s4": [0, 0, 0, 0]}
+    comparison = {"episodes": 4, "agents": {"analytic": {"episodes": episodes([1, 1, 1, 0], 2.0)}}}
+    comparison["agents"].update({name: {"episodes": episodes(won, 1.0)} for name, won in wins.items()})
+    row = aggregate_config(comparison, list(wins), reps=2000)
+    assert row["success"]["value"] == pytest.approx(50.0)  # 10 of 20 episodes
+    assert row["analytic_success"] == pytest.approx(75.0)
+    # rates 100, 75, 50, 25, 0: the IQM trims one seed at each end (scipy's trim_mean 0.25 of 5)
+    assert row["success_iqm"]["value"] == pytest.approx(50.0)
+    assert row["d_pos_rms_pct"]["value"] == pytest.approx(-50.0)  # 1 mm against the controller's 2 mm
