@@ -129,7 +129,7 @@ def soak(
     envs = {}
     for env_id in env_ids:
         for mode in modes:
-            envs[(env_id, mode)] = gym.make(env_id, action_mode=mode, **overrides)
+            envs[(env_id, mode)] = gym.make(odquad_gym.env_id_for_mode(env_id, mode), action_mode=mode, **overrides)
     report = SoakReport()
     endings: Counter = Counter()
     per_env: Counter = Counter()
