@@ -389,7 +389,7 @@ def compare(
     best: bool = False,
     skip_seconds: float = 0.0,
     plots: bool = True,
-    stream=sys.stdout,
+    stream=None,
     trust_pickle: bool = False,
     reward: str = "run",
     vec_env: str = "batched",
@@ -406,6 +406,7 @@ def compare(
     (a ``ValueError``) for a missing, corrupt or incompatible run before any episode runs.
     Nothing is unpickled unless ``trust_pickle`` (see :func:`agents.run_folder.load_run`).
     """
+    stream = sys.stdout if stream is None else stream  # resolved per call: sys.stdout may be replaced
     scenario = dict(overrides or {})
     episodes = as_int("episodes", episodes, 1)
     num_envs = as_int("num_envs", num_envs, 1)

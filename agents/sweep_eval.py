@@ -202,11 +202,12 @@ def evaluate_sweep(
     reps: int = st.BOOTSTRAP_REPS,
     trust_pickle: bool = False,
     reward: str = "run",
-    stream=sys.stdout,
+    stream=None,
     vec_env: str = "batched",
     num_envs: int = 16,
 ) -> dict[str, Any]:
     """Evaluate every finished trial of the sweep in ``folder``; returns ``sweep_evaluation.json``'s content."""
+    stream = sys.stdout if stream is None else stream  # resolved per call: sys.stdout may be replaced
     from agents.config import load_config
     from agents.evaluate import compare
 
