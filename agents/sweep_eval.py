@@ -140,9 +140,15 @@ def format_sweep_table(result: Mapping[str, Any]) -> str:
     return "\n".join([title, *lines])
 
 
-def markdown_table(results: Mapping[str, Mapping[str, Any]]) -> str:
-    """The README's results table: one row per config of each ``sweep_evaluation.json``
-    content in ``results`` (label -> content), every number from the file."""
+MARKDOWN_HEADER = (
+    "| sweep / config | seeds × episodes | success %, policy (controller) | success %, IQM of the seeds' rates "
+    "| pos RMS mm, policy (controller) | att RMS deg, policy (controller) | paired pos change "
+    "| paired att change | P(pos better) |\n|---|---|---|---|---|---|---|---|---|"
+)
+
+
+def markdown_rows(label: str, result: Mapping[str, Any]) -> list[str]:
+    """One README table row per config of one ``sweep_evaluation.json`` content, every number from it."""
 
     def cell(estimate: Mapping[str, float] | None, decimals: int, unit: str = "") -> str:
         return "–" if estimate is None else _cell(estimate, decimals, unit).replace("-", "−")
@@ -150,24 +156,22 @@ def markdown_table(results: Mapping[str, Mapping[str, Any]]) -> str:
     def plain(value: float | None, decimals: int) -> str:
         return "–" if value is None else f"{value:.{decimals}f}"
 
-    lines = [
-        ("| sweep / config | seeds × episodes | success %, policy (controller) | success %, IQM of the seeds' rates "
-         "| pos RMS mm, policy (controller) | att RMS deg, policy (controller) | paired pos change "
-         "| paired att change | P(pos better) |"),
-        "|---|---|---|---|---|---|---|---|---|",
+    return [
+        f"| {label} / {name} | {row['seeds']} × {row['episodes']} "
+        f"| {cell(row['success'], 0)} ({plain(row.get('analytic_success'), 0)}) "
+        f"| {cell(row.get('success_iqm'), 0)} "
+        f"| {cell(row['pos_rms_mm'], 2)} ({plain(row['analytic_pos_rms_mm'], 2)}) "
+        f"| {cell(row['att_rms_deg'], 3)} ({plain(row['analytic_att_rms_deg'], 3)}) "
+        f"| {cell(row['d_pos_rms_pct'], 1, '%')} | {cell(row['d_att_rms_pct'], 1, '%')} "
+        f"| {cell(row['p_improve_pos'], 2)} |"
+        for name, row in result["configs"].items()
     ]
-    for label, result in results.items():
-        for name, row in result["configs"].items():
-            lines.append(
-                f"| {label} / {name} | {row['seeds']} × {row['episodes']} "
-                f"| {cell(row['success'], 0)} ({plain(row.get('analytic_success'), 0)}) "
-                f"| {cell(row.get('success_iqm'), 0)} "
-                f"| {cell(row['pos_rms_mm'], 2)} ({plain(row['analytic_pos_rms_mm'], 2)}) "
-                f"| {cell(row['att_rms_deg'], 3)} ({plain(row['analytic_att_rms_deg'], 3)}) "
-                f"| {cell(row['d_pos_rms_pct'], 1, '%')} | {cell(row['d_att_rms_pct'], 1, '%')} "
-                f"| {cell(row['p_improve_pos'], 2)} |"
-            )
-    return "\n".join(lines)
+
+
+def markdown_table(results: Mapping[str, Mapping[str, Any]]) -> str:
+    """The README's results table: the rows of each ``sweep_evaluation.json`` content in
+    ``results`` (label -> content) under one header."""
+    return "\n".join([MARKDOWN_HEADER, *(line for label, result in results.items() for line in markdown_rows(label, result))])
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -175,16 +179,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = ArgumentParser(prog="python -m agents.sweep_eval", description=main.__doc__)
     parser.add_argument("files", nargs="+", metavar="FILE", help="sweep_evaluation.json files (agents.evaluate --sweep)")
     args = parser.parse_args(argv)
-    results = {}
-    for name in args.files:
+    rows = []
+    for name in args.files:  # each file read and formatted once; a bad one is named
         path = Path(name)
         try:
-            result = json.loads(path.read_text())
-            results[path.parent.name] = result
-            table = markdown_table(results)
+            rows += markdown_rows(path.parent.name, json.loads(path.read_text()))
         except (OSError, ValueError, KeyError, TypeError) as error:
             return fail(parser.prog, f"{name}: not a readable sweep evaluation ({type(error).__name__}: {str(error)[:80]})")
-    print(table)
+    print("\n".join([MARKDOWN_HEADER, *rows]))
     return 0
 
 
@@ -344,7 +346,7 @@ def write_sweep_plots(result: Mapping[str, Any], out: Path) -> None:
     plt.close(figure)
 
 
-__all__ = ["aggregate_config", "evaluate_sweep", "format_sweep_table", "markdown_table", "write_sweep_plots"]
+__all__ = ["aggregate_config", "evaluate_sweep", "format_sweep_table", "markdown_rows", "markdown_table", "write_sweep_plots"]
 
 
 if __name__ == "__main__":
