@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from odquad_gym.control import MomentumObserver, TwoLoopController
-from odquad_gym.control.filters import FirstOrderLag
 from odquad_gym.plant import GraspRule, ODQuadPlant
 from odquad_gym.sensors import Measurement, SensorModel, SensorNoise
 from odquad_gym.trajectories import Reference, evaluate
@@ -44,12 +43,6 @@ class StepRecord:
     applied: np.ndarray  # (6,) what was sent to the plant, saturated
 
 
-def rotor_lag_estimate(plant: ODQuadPlant, control_period: float) -> FirstOrderLag:
-    """Controller-side model of the rotor lag: the observer needs the thrust that acts."""
-    lag = plant.params.motor_time_constant if plant.motor_lag else 0.0
-    return FirstOrderLag(4, lag, control_period)
-
-
 class ClosedLoop:
     """Plant + sensors + observer + controller + trajectory at one control period."""
 
@@ -74,7 +67,7 @@ class ClosedLoop:
         params = plant.params
         self.control_period = plant.timestep * physics_substeps
         self._lower, self._upper = params.actuator_lower, params.actuator_upper
-        self._rotor_estimate = rotor_lag_estimate(plant, self.control_period)
+        self._rotor_estimate = controller.rotor_lag_model()
         self.time = 0.0
         self.measurement: Measurement | None = None
         self.grasp_time: float | None = None
@@ -120,7 +113,7 @@ class ClosedLoop:
             start = evaluate(self.trajectory, 0.0)
             q = np.concatenate([start.position, start.attitude, np.zeros(2)])
         self.plant.reset(q, qd)
-        self.controller.reset()
+        self.controller.reset(self.plant.applied_thrusts())
         self.observer.reset()
         self._rotor_estimate.reset(self.plant.applied_thrusts())
         self.time = 0.0

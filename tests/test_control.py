@@ -130,29 +130,36 @@ def test_case_study_z_recovery_passes_with_compensation_and_fails_without(compen
         assert result["z_err_recovery_s"] is None
 
 
-def test_prioritized_allocation_keeps_thrust_and_roll_pitch_and_gives_yaw_what_is_left(params):
-    """Beyond the rotor limits: thrust and the rotor-frame roll/pitch moments are kept
-    whenever they are feasible on their own; the drag moment keeps its sign and is only
-    cut; every thrust stays in [0, max]."""
+def test_prioritized_allocation_keeps_roll_pitch_lowers_thrust_and_gives_yaw_what_is_left(params):
+    """Beyond the rotor limits, PX4's order: the rotor-frame roll/pitch moments are kept
+    whenever some collective no larger than the demand can carry them; the collective is
+    only ever lowered, and as little as the limits demand; the drag moment keeps its sign
+    and is only cut; every thrust stays in [0, max]."""
     from odquad_gym.control.controller import prioritized_thrusts
 
     inverse, allocation, top = params.allocation_inverse, params.allocation_matrix, params.max_thrust
     rng = np.random.default_rng(3)
-    kept_roll_pitch = cut_yaw = 0
-    for _ in range(2000):
-        wrench = np.array([rng.uniform(0.0, 60.0), *rng.uniform(-2.0, 2.0, 2), rng.uniform(-1.5, 1.5)])
+    kept_roll_pitch = lowered_thrust = cut_yaw = 0
+    for _ in range(3000):
+        wrench = np.array([rng.uniform(0.0, 60.0), *rng.uniform(-4.0, 4.0, 2), rng.uniform(-1.5, 1.5)])
         thrusts = prioritized_thrusts(inverse, wrench, top)
         made = allocation @ thrusts
         assert np.all(thrusts >= -1e-12) and np.all(thrusts <= top + 1e-12)
-        if wrench[0] <= 4 * top:
-            assert np.isclose(made[0], wrench[0], atol=1e-9)
-        without_yaw = inverse @ np.array([*wrench[:3], 0.0])
-        if wrench[0] <= 4 * top and np.all((without_yaw >= 0) & (without_yaw <= top)):
+        assert made[0] <= wrench[0] + 1e-9
+        assert made[3] * wrench[3] >= -1e-12 and abs(made[3]) <= abs(wrench[3]) + 1e-12
+        tilt = inverse @ np.array([0.0, *wrench[1:3], 0.0])  # roll/pitch alone, about a zero collective
+        per_newton = inverse[:, 0]
+        # some collective c <= f_z carries the tilt: -min(tilt / p) <= c <= min((top - tilt) / p)
+        low, high = np.max(-tilt / per_newton), min(wrench[0], np.min((top - tilt) / per_newton))
+        if low <= high:
             kept_roll_pitch += 1
             assert np.allclose(made[1:3], wrench[1:3], atol=1e-9)
-            assert made[3] * wrench[3] >= -1e-12 and abs(made[3]) <= abs(wrench[3]) + 1e-12
+            assert np.isclose(made[0], high, atol=1e-9)  # the largest collective that fits
+            lowered_thrust += made[0] < wrench[0] - 1e-6
             cut_yaw += abs(made[3]) < abs(wrench[3]) - 1e-9
-    assert kept_roll_pitch > 100 and cut_yaw > 100  # both cases were exercised
+        else:
+            assert np.linalg.norm(made[1:3]) < np.linalg.norm(wrench[1:3])
+    assert kept_roll_pitch > 100 and lowered_thrust > 100 and cut_yaw > 100  # every case was exercised
 
 
 def test_clip_allocation_is_the_per_rotor_clip(model, params):
@@ -186,3 +193,23 @@ def test_case_study_clis_refuse_bad_arguments_in_one_line(argv, tmp_path, capsys
     assert stop.value.code == 2
     error = capsys.readouterr().err.strip()
     assert len(error.splitlines()) == 1 and "error" in error
+
+
+def test_controller_files_have_one_definition_of_each_value(tmp_path):
+    """A partial file keeps the default file's values (no second default in the code); the
+    rotor-lag lead follows from the controller's lag model and its target."""
+    path = tmp_path / "partial.yaml"
+    path.write_text("joint_reference_filter: {natural_frequency: 25.0}\n")
+    partial, default = ControllerConfig.from_yaml(path), ControllerConfig.default()
+    assert partial.filter_natural_frequency == 25.0 and partial.filter_damping == default.filter_damping
+    with pytest.raises(ValueError, match="missing key 'rotor_lag_compensation'"):
+        ControllerConfig.from_dict({k: v for k, v in yaml.safe_load(DEFAULT_CONTROLLER_FILE.read_text()).items()
+                                    if k != "rotor_lag_compensation"})
+    from odquad_gym.fast import FastODQuadModel
+    from odquad_gym.params import ODQuadParams
+
+    params = ODQuadParams.default()
+    model = FastODQuadModel(params)
+    lead = TwoLoopController(model, default).lag_lead_gain
+    assert lead == pytest.approx(params.motor_time_constant / default.rotor_lag_target - 1.0)
+    assert TwoLoopController(model, default, rotor_time_constant=0.0).lag_lead_gain == 0.0

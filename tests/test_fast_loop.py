@@ -194,13 +194,19 @@ def test_fast_loop_equals_the_reference_while_the_allocation_saturates(priority,
     assert_same(reference, fast)
 
 
-def test_the_kernel_allocates_in_the_controller_s_priority_order():
-    from odquad_gym.control.controller import ALLOCATION_PRIORITY
+def test_the_kernel_allocates_as_the_controller_s_prioritized_thrusts(params):
+    """The compiled allocation near the limits gives the reference's thrusts, across
+    thrust demands from nothing to beyond four rotors' maximum."""
+    from odquad_gym.control.controller import prioritized_thrusts
     from odquad_gym.fast import loop_kernels
 
-    assert [tuple(range(first, last + 1)) for first, last in loop_kernels.ALLOCATION_PRIORITY_RANGES] == list(
-        ALLOCATION_PRIORITY
-    )
+    inverse, top = params.allocation_inverse, params.max_thrust
+    rng = np.random.default_rng(11)
+    thrusts, scratch = np.empty(4), np.empty((2, 4))
+    for _ in range(3000):
+        wrench = np.array([rng.uniform(0.0, 60.0), *rng.uniform(-4.0, 4.0, 2), rng.uniform(-1.5, 1.5)])
+        loop_kernels._prioritized_thrusts(inverse.ravel(), wrench, top, thrusts, scratch)
+        assert np.allclose(thrusts, prioritized_thrusts(inverse, wrench, top), rtol=0.0, atol=1e-12)
 
 
 def test_compiled_wrap_is_the_one_wrap_angle():

@@ -9,9 +9,9 @@ gains:
     kp: [375.0, 375.0, 125.0]            # 1/s^2
     kd: [25.5, 25.5, 8.5]                # 1/s
     ki: [150.0, 150.0, 50.0]             # 1/s^3
-  joints:
-    kp: [375.0, 375.0]                   # 1/s^2
-    kd: [25.5, 25.5]                     # 1/s
+  joints:                                # Table 1: kp 375, kd 25.5; lowered for rotor-lag margin (docs/fidelity.md):
+    kp: [300.0, 300.0]                   # 1/s^2, natural frequency 17.3 rad/s (Table 1: 19.4)
+    kd: [22.8, 22.8]                     # 1/s, damping ratio 0.66, Table 1's
     ki: [150.0, 150.0]                   # 1/s^3
 anti_windup: true                        # clamp the integrators to integral_limit
 integral_limit:
@@ -25,8 +25,12 @@ joint_reference_filter:                  # third-order state-variable filter for
   damping: 0.8                           # 1
 joint_reference_margin_deg: 1.0          # deg, references saturate this far inside the hard stops
 allocation:                              # rotor limits (the paper has none; docs/fidelity.md, a deviation)
-  priority: true                         # thrust, then roll/pitch, then the drag moment (PX4's order); false: clip each rotor
+  priority: true                         # roll/pitch, then collective thrust (only lowered), then the drag moment, as
+                                         # PX4's allocator; false: clip each rotor
   servo_achieved_moment: true            # servos react the moment the saturated rotors make; false: the commanded one
+rotor_lag_compensation:                  # lead on the rotor wrench from the nominal lag (a deviation, docs/fidelity.md)
+  enabled: true                          # command = x + (tau / target)(sigma - x), x the controller's rotor-lag estimate
+  target_time_constant: 0.005            # s, the lag the compensated rotors show (tau: the vehicle's 20 ms)
 observer:
   gains: [1000.0, 1000.0, 1000.0, 400.0, 400.0, 35.0, 200.0, 200.0]   # 1/s, K_o (Table 2), ordered as q
   gain_scale: 0.05                       # 1, multiplies every K_o: Table 2 diverges under the paper's noise (docs/fidelity.md)

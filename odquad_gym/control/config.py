@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -45,44 +45,57 @@ class LoopGains:
 
 @dataclass(frozen=True, eq=False)
 class ObserverConfig:
-    gains: np.ndarray = field(default_factory=lambda: np.array([1000.0, 1000, 1000, 400, 400, 35, 200, 200]))
-    gain_scale: float = 1.0
-    coriolis: bool = False
+    """The momentum observer's settings (paper eqs. 49-53); their values live in the controller file only."""
+
+    gains: np.ndarray  # 1/s, K_o (Table 2), ordered as q
+    gain_scale: float  # 1, multiplies every K_o
+    coriolis: bool  # C^T qd in the observer's model rate
 
     @property
     def effective_gains(self) -> np.ndarray:
         return self.gains * self.gain_scale
 
     @classmethod
+    def default(cls) -> ObserverConfig:
+        return ControllerConfig.default().observer
+
+    @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "observer") -> ObserverConfig:
-        check_keys(data, ("gains", "gain_scale", "coriolis"), where)
-        gains = as_array(f"{where}.gains", data.get("gains", cls().gains), (8,))
+        keys = ("gains", "gain_scale", "coriolis")
+        check_keys(data, keys, where, required=keys)
+        gains = as_array(f"{where}.gains", data["gains"], (8,))
         if np.any(gains <= 0):
             raise ValueError(f"{where}.gains: K_o must be positive definite, got {gains.tolist()}")
         return cls(
             gains=gains,
-            gain_scale=as_float(f"{where}.gain_scale", data.get("gain_scale", 1.0), low=0.0, low_open=True),
-            coriolis=as_bool(f"{where}.coriolis", data.get("coriolis", False)),
+            gain_scale=as_float(f"{where}.gain_scale", data["gain_scale"], low=0.0, low_open=True),
+            coriolis=as_bool(f"{where}.coriolis", data["coriolis"]),
         )
 
 
 @dataclass(frozen=True, eq=False)
 class ControllerConfig:
+    """The two-loop controller's settings. The controller file is their one definition:
+    every file or override is merged over ``configs/controller/paper.yaml``, so no value
+    has a second default here."""
+
     position: LoopGains
     attitude: LoopGains
     joints: LoopGains
-    anti_windup: bool = True
-    integral_limit_position: float = 0.5  # m s
-    integral_limit_attitude: float = 0.05  # rad s
-    integral_limit_joints: float = 0.05  # rad s
-    coriolis: bool = False
-    wrench_compensation: bool = True
-    filter_natural_frequency: float = 60.0  # rad/s
-    filter_damping: float = 0.9
-    joint_reference_margin: float = np.radians(1.0)  # rad
-    allocation_priority: bool = True
-    servo_achieved_moment: bool = True
-    observer: ObserverConfig = field(default_factory=ObserverConfig)
+    anti_windup: bool
+    integral_limit_position: float  # m s
+    integral_limit_attitude: float  # rad s
+    integral_limit_joints: float  # rad s
+    coriolis: bool
+    wrench_compensation: bool
+    filter_natural_frequency: float  # rad/s
+    filter_damping: float  # 1
+    joint_reference_margin: float  # rad
+    allocation_priority: bool
+    servo_achieved_moment: bool
+    rotor_lag_compensation: bool
+    rotor_lag_target: float  # s, the lag the compensated rotors show
+    observer: ObserverConfig
 
     @classmethod
     def default(cls) -> ControllerConfig:
@@ -90,7 +103,8 @@ class ControllerConfig:
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> ControllerConfig:
-        return cls.from_dict(load_yaml(path), where=str(path))
+        """A controller file; keys it leaves out keep the default file's values."""
+        return cls.default_with(load_yaml(path), where=str(path))
 
     @classmethod
     def default_with(cls, overrides: Mapping[str, Any], where: str = "controller") -> ControllerConfig:
@@ -102,43 +116,52 @@ class ControllerConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "controller") -> ControllerConfig:
+        """A complete settings mapping (every key of the default file)."""
         top = (
             "gains", "anti_windup", "integral_limit", "coriolis", "wrench_compensation",
-            "joint_reference_filter", "joint_reference_margin_deg", "observer", "allocation",
+            "joint_reference_filter", "joint_reference_margin_deg", "observer", "allocation", "rotor_lag_compensation",
         )
-        check_keys(data, top, where, required=("gains",))
+        check_keys(data, top, where, required=top)
         gains = data["gains"]
         if not isinstance(gains, dict):
             raise ValueError(f"{where}.gains: expected a mapping, got {gains!r}")
-        check_keys(gains, ("position", "attitude", "joints"), f"{where}.gains", required=("position", "attitude", "joints"))
-        limits = data.get("integral_limit", {})
-        check_keys(limits, ("position", "attitude", "joints"), f"{where}.integral_limit")
-        filt = data.get("joint_reference_filter", {})
-        allocation = data.get("allocation", {})
-        check_keys(allocation, ("priority", "servo_achieved_moment"), f"{where}.allocation")
-        check_keys(filt, ("natural_frequency", "damping"), f"{where}.joint_reference_filter")
+        loops = ("position", "attitude", "joints")
+        check_keys(gains, loops, f"{where}.gains", required=loops)
+        limits = data["integral_limit"]
+        check_keys(limits, loops, f"{where}.integral_limit", required=loops)
+        filt = data["joint_reference_filter"]
+        check_keys(filt, ("natural_frequency", "damping"), f"{where}.joint_reference_filter",
+                   required=("natural_frequency", "damping"))
+        allocation = data["allocation"]
+        check_keys(allocation, ("priority", "servo_achieved_moment"), f"{where}.allocation",
+                   required=("priority", "servo_achieved_moment"))
+        lag = data["rotor_lag_compensation"]
+        check_keys(lag, ("enabled", "target_time_constant"), f"{where}.rotor_lag_compensation",
+                   required=("enabled", "target_time_constant"))
+
+        def positive(key: str, value: Any) -> float:
+            return as_float(f"{where}.{key}", value, low=0.0, low_open=True)
+
         return cls(
             position=LoopGains.from_dict(gains["position"], 3, f"{where}.gains.position"),
             attitude=LoopGains.from_dict(gains["attitude"], 3, f"{where}.gains.attitude"),
             joints=LoopGains.from_dict(gains["joints"], 2, f"{where}.gains.joints"),
-            anti_windup=as_bool(f"{where}.anti_windup", data.get("anti_windup", True)),
-            integral_limit_position=as_float(f"{where}.integral_limit.position", limits.get("position", 0.5), low=0.0, low_open=True),
-            integral_limit_attitude=as_float(f"{where}.integral_limit.attitude", limits.get("attitude", 0.05), low=0.0, low_open=True),
-            integral_limit_joints=as_float(f"{where}.integral_limit.joints", limits.get("joints", 0.05), low=0.0, low_open=True),
-            coriolis=as_bool(f"{where}.coriolis", data.get("coriolis", False)),
-            wrench_compensation=as_bool(f"{where}.wrench_compensation", data.get("wrench_compensation", True)),
-            filter_natural_frequency=as_float(
-                f"{where}.joint_reference_filter.natural_frequency", filt.get("natural_frequency", 60.0), low=0.0, low_open=True
-            ),
-            filter_damping=as_float(f"{where}.joint_reference_filter.damping", filt.get("damping", 0.9), low=0.0, low_open=True),
+            anti_windup=as_bool(f"{where}.anti_windup", data["anti_windup"]),
+            integral_limit_position=positive("integral_limit.position", limits["position"]),
+            integral_limit_attitude=positive("integral_limit.attitude", limits["attitude"]),
+            integral_limit_joints=positive("integral_limit.joints", limits["joints"]),
+            coriolis=as_bool(f"{where}.coriolis", data["coriolis"]),
+            wrench_compensation=as_bool(f"{where}.wrench_compensation", data["wrench_compensation"]),
+            filter_natural_frequency=positive("joint_reference_filter.natural_frequency", filt["natural_frequency"]),
+            filter_damping=positive("joint_reference_filter.damping", filt["damping"]),
             joint_reference_margin=np.radians(
-                as_float(f"{where}.joint_reference_margin_deg", data.get("joint_reference_margin_deg", 1.0), low=0.0, high=10.0)
+                as_float(f"{where}.joint_reference_margin_deg", data["joint_reference_margin_deg"], low=0.0, high=10.0)
             ),
-            allocation_priority=as_bool(f"{where}.allocation.priority", allocation.get("priority", True)),
-            servo_achieved_moment=as_bool(
-                f"{where}.allocation.servo_achieved_moment", allocation.get("servo_achieved_moment", True)
-            ),
-            observer=ObserverConfig.from_dict(data.get("observer", {}), f"{where}.observer"),
+            allocation_priority=as_bool(f"{where}.allocation.priority", allocation["priority"]),
+            servo_achieved_moment=as_bool(f"{where}.allocation.servo_achieved_moment", allocation["servo_achieved_moment"]),
+            rotor_lag_compensation=as_bool(f"{where}.rotor_lag_compensation.enabled", lag["enabled"]),
+            rotor_lag_target=positive("rotor_lag_compensation.target_time_constant", lag["target_time_constant"]),
+            observer=ObserverConfig.from_dict(data["observer"], f"{where}.observer"),
         )
 
     def replace(self, **changes: Any) -> ControllerConfig:

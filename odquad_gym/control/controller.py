@@ -15,14 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from odquad_gym.control.config import ControllerConfig
-from odquad_gym.control.filters import StateVariableDifferentiator
+from odquad_gym.control.filters import FirstOrderLag, StateVariableDifferentiator
 from odquad_gym.rotations import euler_rate_matrix, wrap_angle
 from odquad_gym.sensors import Measurement
 from odquad_gym.trajectories import Reference
-
-# rows of the rotor-frame wrench [f_z, m_x, m_y, m_z], highest priority first:
-# total thrust; roll and pitch moments; the drag (yaw) moment
-ALLOCATION_PRIORITY = ((0,), (1, 2), (3,))
 
 
 @dataclass
@@ -41,14 +37,31 @@ class ActuatorCommand:
 
 
 class TwoLoopController:
-    """docs/model.md §5 at a fixed control period ``dt`` (s)."""
+    """docs/model.md §5 at a fixed control period ``dt`` (s).
 
-    def __init__(self, model, config: ControllerConfig | None = None, dt: float = 1e-3) -> None:
+    ``rotor_time_constant`` is the controller's model of the rotor lag (s; default the
+    vehicle's nominal one, 0 for a plant without lag): it sets the rotor-lag estimate that
+    the loop keeps (:meth:`rotor_lag_model`) and the lead of ``rotor_lag_compensation``.
+    """
+
+    def __init__(
+        self, model, config: ControllerConfig | None = None, dt: float = 1e-3, rotor_time_constant: float | None = None
+    ) -> None:
         self.model = model
         self.params = model.params
         self.config = config if config is not None else ControllerConfig.default()
         self.dt = dt
         cfg = self.config
+        self.rotor_time_constant = (
+            self.params.motor_time_constant if rotor_time_constant is None else float(rotor_time_constant)
+        )
+        # the lead g of sigma + g (sigma - x): the estimated rotors x then follow sigma with the target's lag
+        self.lag_lead_gain = (
+            max(self.rotor_time_constant / cfg.rotor_lag_target - 1.0, 0.0) if cfg.rotor_lag_compensation else 0.0
+        )
+        # the lag model run on the controller's own thrust commands: what they make now. The lead
+        # works on it, not on the applied command, so that a residual passes through whole.
+        self.lead_state = self.rotor_lag_model()
         # the gains and bounds as 8-vectors in q order, read by the compiled loop too
         self.kp = np.concatenate([cfg.position.kp, cfg.attitude.kp, cfg.joints.kp])
         self.kd = np.concatenate([cfg.position.kd, cfg.attitude.kd, cfg.joints.kd])
@@ -72,10 +85,17 @@ class TwoLoopController:
         self.saturated = np.zeros(6, dtype=bool)  # each actuator's demand beyond its limits
         self._started = False
 
-    def reset(self) -> None:
-        """Clear integrators; the joint filter starts at the first step's reference."""
+    def rotor_lag_model(self) -> FirstOrderLag:
+        """The controller-side rotor-lag estimate of the thrusts acting, which the loop keeps
+        (the observer's eta and the lead both need the thrust that acts, not the one commanded)."""
+        return FirstOrderLag(4, self.rotor_time_constant, self.dt)
+
+    def reset(self, thrusts: np.ndarray | None = None) -> None:
+        """Clear integrators; the joint filter starts at the first step's reference; the
+        lead's lag model starts at ``thrusts`` (the rotors' thrusts at reset, default 0)."""
         self.integral[:] = 0.0
         self._started = False
+        self.lead_state.reset(np.zeros(4) if thrusts is None else thrusts)
 
     def compute(
         self,
@@ -143,7 +163,9 @@ class TwoLoopController:
         self.desired_generalized_force = desired
 
         # --- allocation, eq. (30)-(31)
-        return self.allocate(q, thrust_total, desired[3:6], desired[6:8], rotation2)
+        command = self.allocate(q, thrust_total, desired[3:6], desired[6:8], rotation2, self.lead_state.value)
+        self.lead_state.update(command.thrusts)
+        return command
 
     def _pid(self, gamma: np.ndarray, error: np.ndarray, error_rate: np.ndarray, start: int, stop: int) -> np.ndarray:
         window = slice(start, stop)
@@ -156,25 +178,37 @@ class TwoLoopController:
 
     def allocate(
         self, q: np.ndarray, thrust_total: float, eta_attitude: np.ndarray, eta_joints: np.ndarray,
-        rotation2: np.ndarray | None = None,
+        rotation2: np.ndarray | None = None, thrusts_acting: np.ndarray | None = None,
     ) -> ActuatorCommand:
         """Paper eqs. (28)-(31): mu_w = T^-T eta_phi; mu2 = R2^T mu_w (eq. 30, without its
         S(r2) f2 term: our moments are about O, see docs/fidelity.md); sigma = N^-1 [f_z; mu2]
         (eq. 31) within [0, max] by priority; tau_c = eta_delta - [x0, y1]^T mu_w (eq. 29)
         with the moment the saturated rotors make.
 
-        ``allocation_priority`` (a deviation from the paper, which has no saturation): total
-        thrust first, then the rotor-frame roll/pitch moments, each scaled down only as far as
-        the rotor limits demand; the drag (yaw) moment gets what is left. Off: each thrust is
-        clipped on its own, which tilts the moment and the thrust with the clip.
-        ``servo_achieved_moment``: the servos react the rotor moment that the saturated thrusts
-        really make, so the gimbal loop sees the joint force it asked for; off: the commanded one.
+        ``rotor_lag_compensation`` (a deviation; the paper's rotors have no lag): the rotor
+        wrench w = [f_z; mu2] is led by g (w - N x), x the thrusts that the controller's own
+        past commands make now (``thrusts_acting``: the nominal lag model run on them), so
+        that rotors of the nominal lag tau follow w with the target's lag tau / (1 + g). The
+        first-order lag x' = (u - x) / tau with u = x + (1 + g)(sigma - x) gives
+        x' = (sigma - x) (1 + g) / tau. A residual added after this step is not led, and
+        not cancelled.
+
+        ``allocation_priority`` (a deviation from the paper, which has no saturation): see
+        :func:`prioritized_thrusts`. Off: each thrust is clipped on its own, which tilts the
+        moment and the thrust with the clip. ``servo_achieved_moment``: the servos react the
+        rotor moment that the saturated thrusts really make (without the lead, which the
+        lagged rotors do not pass on), so the gimbal loop sees the joint force it asked for;
+        off: the commanded one.
         """
         cfg = self.config
         if rotation2 is None:
             rotation2 = self.model.rotations(q)[2]
         moment_world = np.linalg.solve(euler_rate_matrix(q[3:6]).T, eta_attitude)
         wrench_rotor = np.concatenate([[thrust_total], rotation2.T @ moment_world])
+        lead = self.lag_lead_gain if thrusts_acting is not None else 0.0
+        if lead > 0.0:
+            wrench_acting = self.params.allocation_matrix @ thrusts_acting
+            wrench_rotor = wrench_rotor + lead * (wrench_rotor - wrench_acting)
         self.allocation_demand = self._allocation_inverse @ wrench_rotor
         demand = self.allocation_demand
         lower, upper = self._actuator_lower, self._actuator_upper
@@ -185,7 +219,10 @@ class TwoLoopController:
             thrusts = demand
         thrusts = np.clip(thrusts, lower[0:4], upper[0:4])
         if cfg.servo_achieved_moment:
-            moment_world = rotation2 @ (self.params.allocation_matrix[1:4] @ thrusts)
+            rotor_moment = self.params.allocation_matrix[1:4] @ thrusts
+            if lead > 0.0:  # undo the lead: the moment the compensated rotors will make
+                rotor_moment = (rotor_moment + lead * wrench_acting[1:4]) / (1.0 + lead)
+            moment_world = rotation2 @ rotor_moment
         axes = self.model.rotational_axes(q)
         torques = eta_joints - axes[6:8] @ moment_world
         self.saturated = np.concatenate([rotor_beyond, (torques < lower[4:6]) | (torques > upper[4:6])])
@@ -206,14 +243,34 @@ def largest_step(start: np.ndarray, direction: np.ndarray, upper: float) -> floa
 def prioritized_thrusts(allocation_inverse: np.ndarray, wrench_rotor: np.ndarray, max_thrust: float) -> np.ndarray:
     """Rotor thrusts for [f_z, m_x, m_y, m_z] (rotor frame) inside [0, max_thrust], by priority.
 
-    Used where N^-1 [f_z; mu2] itself is outside the limits. Each channel group is scaled by
-    the largest factor in [0, 1] that the rotors can still give on top of the groups before
-    it: thrust, then roll/pitch, then the drag moment. This is the PX4 control allocator's
-    order: the drag channel has the least authority (about +-4 c hover thrust, 0.35 N m
-    here) and the vehicle survives a short loss of yaw, not of roll/pitch.
+    Used where N^-1 [f_z; mu2] itself is outside the limits. The order is PX4's multicopter
+    allocator's with air mode off (``ControlAllocationSequentialDesaturation::mixAirmodeDisabled``):
+    roll and pitch first, then the collective thrust, which may only be lowered, and the
+    drag (yaw) moment last. Near the thrust limit (a heavy object) the vehicle keeps its
+    attitude and gives up climb; the drag channel has the least authority (about +-4 c
+    hover thrust, 0.35 N m here) and the vehicle survives a short loss of yaw.
+
+    With p = N^-1 e_fz (thrust per newton of collective, > 0) and t = N^-1 [0, m_x, m_y, 0]:
+    roll/pitch get the largest k in [0, 1] for which some collective c in [0, f_z] keeps
+    c p + k t inside the limits; c is then the largest such collective; the drag moment
+    adds the largest share of its thrusts that still fits.
     """
-    thrusts = np.zeros(len(wrench_rotor))
-    for group in ALLOCATION_PRIORITY:
-        direction = allocation_inverse[:, group] @ wrench_rotor[list(group)]
-        thrusts = thrusts + largest_step(thrusts, direction, max_thrust) * direction
-    return thrusts
+    per_newton = allocation_inverse[:, 0]
+    tilt = allocation_inverse[:, 1:3] @ wrench_rotor[1:3]
+    thrust = wrench_rotor[0]
+    ratio = tilt / per_newton  # collective each rotor's tilt share stands for
+    room = max_thrust / per_newton  # collective that fills each rotor
+    k = 1.0
+    for i in range(len(ratio)):
+        if ratio[i] < 0.0:  # c >= -k ratio_i must fit under the demanded collective
+            k = min(k, max(thrust, 0.0) / -ratio[i])
+        for j in range(len(ratio)):  # and under every rotor's top: -k ratio_i <= room_j - k ratio_j
+            slope = ratio[j] - ratio[i]
+            if slope > 0.0:
+                k = min(k, room[j] / slope)
+    k = max(k, 0.0)
+    collective = min(thrust, float(np.min(room - k * ratio)))
+    collective = max(collective, float(np.max(-k * ratio)), 0.0)
+    thrusts = collective * per_newton + k * tilt
+    yaw = allocation_inverse[:, 3] * wrench_rotor[3]
+    return thrusts + largest_step(thrusts, yaw, max_thrust) * yaw

@@ -27,7 +27,7 @@ from odquad_gym.sensors import Measurement
 class MomentumObserver:
     def __init__(self, model, config: ObserverConfig | None = None, dt: float = 1e-3) -> None:
         self.model = model
-        self.config = config if config is not None else ObserverConfig()
+        self.config = config if config is not None else ObserverConfig.default()
         self.dt = dt
         self.blend = 1.0 - np.exp(-self.config.effective_gains * dt)
         self.residual = np.zeros(8)  # r ~ J_C^T h_C, generalized

@@ -274,6 +274,7 @@ class FastClosedLoop:
         s = self.state
         s[:] = 0.0
         s[kernels.S.ROTOR : kernels.S.ROTOR + 4] = self.plant.applied_thrusts()
+        s[kernels.S.LEAD_ROTOR : kernels.S.LEAD_ROTOR + 4] = self.plant.applied_thrusts()
         s[kernels.S.WARNINGS] = float(self._warnings.sum())
         rule = self.grasp_rule
         if rule is not None and self.plant.scene.with_object:
@@ -406,7 +407,8 @@ def build_loop(
     config = controller_config if controller_config is not None else ControllerConfig.default()
     config = config.replace(wrench_compensation=compensation)
     dt = plant.timestep
-    controller = TwoLoopController(model, config, dt)
+    # the controller's model of the rotor lag: the vehicle's nominal one where the plant has a lag
+    controller = TwoLoopController(model, config, dt, rotor_time_constant=params.motor_time_constant if motor_lag else 0.0)
     observer = MomentumObserver(model, config.observer, dt)
     sensor = SensorModel(
         noise if noise is not None else SensorNoise(), dt, np.random.default_rng(seed), fault_generator(seed)

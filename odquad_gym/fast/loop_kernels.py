@@ -33,7 +33,6 @@ from typing import Any, NamedTuple
 
 from numba import njit, prange
 
-from odquad_gym.closed_loop import rotor_lag_estimate
 from odquad_gym.fast.layout import Field, Layout
 from odquad_gym.fast.model_kernels import (
     N_COORDS,
@@ -59,6 +58,7 @@ STATE = Layout("state", [
     Field("FILTER", 6, "joint-reference filter: value (2), rate (2), acceleration (2)"),
     Field("FILTER_STARTED", 1, "1 once the filter holds a value"),
     Field("ROTOR", 4, "controller-side rotor-lag estimate of the thrusts acting"),
+    Field("LEAD_ROTOR", 4, "the same lag model on the controller's own commands (the lead's x)"),
     Field("RESIDUAL", 8, "observer residual r"),
     Field("WRENCH", 6, "h_C estimate"),
     Field("GENERALIZED", 8, "J_C^T h_C estimate"),
@@ -114,7 +114,7 @@ CONSTANTS = Layout("constants", [
     Field("MAX_THRUST", 1, "N", lambda p: p.controller.params.max_thrust),
     Field("MAX_TORQUE", 1, "N m", lambda p: p.controller.params.max_joint_torque),
     Field("OBSERVER_BLEND", 8, "observer gains as blends", lambda p: p.observer.blend),
-    Field("ROTOR_BLEND", 1, "rotor-lag estimate blend", lambda p: rotor_lag_estimate(p.plant, p.controller.dt).blend),
+    Field("ROTOR_BLEND", 1, "rotor-lag estimate blend", lambda p: p.controller.rotor_lag_model().blend),
     Field("NOISE_STD", 5, "position, attitude, joint angle, linear velocity, angular velocity", lambda p: [
         p.sensor.noise.position_std, p.sensor.noise.attitude_std, p.sensor.noise.joint_angle_std,
         p.sensor.noise.linear_velocity_std, p.sensor.noise.angular_velocity_std,
@@ -129,10 +129,11 @@ CONSTANTS = Layout("constants", [
     Field("OUTLIER_MAGNITUDE", 1, "m", _sensor_noise("outlier_magnitude"), "sensor"),
     Field("LATENCY_SAMPLES", 1, "motion-capture latency, samples", lambda p: p.sensor.latency_samples, "sensor"),
     Field("ALLOCATION", 16, "N, 4x4 row-major", lambda p: p.controller.params.allocation_matrix),
-    Field("ALLOCATION_PRIORITY", 1, "1: thrust, roll/pitch, then drag moment",
+    Field("ALLOCATION_PRIORITY", 1, "1: roll/pitch, collective thrust, then drag moment",
           lambda p: p.controller.config.allocation_priority),
     Field("SERVO_ACHIEVED_MOMENT", 1, "1: servos react the saturated rotors' moment",
           lambda p: p.controller.config.servo_achieved_moment),
+    Field("LEAD_GAIN", 1, "g of the rotor-lag lead sigma + g (sigma - x); 0: off", lambda p: p.controller.lag_lead_gain),
 ])
 K = CONSTANTS.at
 
@@ -161,9 +162,6 @@ SCRATCH_WIDTH = N_COORDS
 NORMAL_DRAWS = 14
 NOISE_WIDTH = NORMAL_DRAWS + 4
 REFERENCE_WIDTH = 18  # the trajectory-output order: p_d, v_d, a_d, phi_d, phid_d, phidd_d
-
-# TwoLoopController's ALLOCATION_PRIORITY as (first, last) rows of the rotor wrench
-ALLOCATION_PRIORITY_RANGES = ((0, 0), (1, 2), (3, 3))
 
 # the loop's kernel buffers, one tuple: (params, constants, state, work, scratch, indices);
 # indices (int64) holds the actuator ids of [rotor 1-4, servo alpha, beta] in MuJoCo's ctrl,
@@ -312,27 +310,41 @@ def measure(qpos, qvel, noise, constants, state):
 
 
 @njit(cache=True, fastmath=False)
-def _prioritized_thrusts(inverse, wrench_rotor, max_thrust, thrusts, direction):
-    """TwoLoopController's prioritized_thrusts: thrust, roll/pitch, then the drag moment, each
-    group scaled by the largest factor in [0, 1] the rotor limits leave; writes thrusts (4),
-    ``direction`` (4) is scratch."""
+def _prioritized_thrusts(inverse, wrench_rotor, max_thrust, thrusts, scratch4):
+    """odquad_gym.control.controller.prioritized_thrusts: roll/pitch, then the collective
+    thrust (only lowered), then the drag moment; writes thrusts (4), ``scratch4`` (2, 4) is scratch."""
+    ratio, tilt = scratch4[0], scratch4[1]
+    thrust = wrench_rotor[0]
     for i in range(4):
-        thrusts[i] = 0.0
-    for first, last in ALLOCATION_PRIORITY_RANGES:
-        for i in range(4):
-            acc = 0.0
-            for j in range(first, last + 1):
-                acc += inverse[4 * i + j] * wrench_rotor[j]
-            direction[i] = acc
-        k = 1.0
-        for i in range(4):
-            if direction[i] > 0.0:
-                k = min(k, (max_thrust - thrusts[i]) / direction[i])
-            elif direction[i] < 0.0:
-                k = min(k, -thrusts[i] / direction[i])
-        k = max(k, 0.0)
-        for i in range(4):
-            thrusts[i] += k * direction[i]
+        tilt[i] = inverse[4 * i + 1] * wrench_rotor[1] + inverse[4 * i + 2] * wrench_rotor[2]
+        ratio[i] = tilt[i] / inverse[4 * i]
+    k = 1.0
+    for i in range(4):
+        if ratio[i] < 0.0:
+            k = min(k, max(thrust, 0.0) / -ratio[i])
+        for j in range(4):
+            slope = ratio[j] - ratio[i]
+            if slope > 0.0:
+                k = min(k, (max_thrust / inverse[4 * j]) / slope)
+    k = max(k, 0.0)
+    collective = thrust
+    floor = 0.0
+    for i in range(4):
+        collective = min(collective, max_thrust / inverse[4 * i] - k * ratio[i])
+        floor = max(floor, -k * ratio[i])
+    collective = max(collective, floor)
+    for i in range(4):
+        thrusts[i] = collective * inverse[4 * i] + k * tilt[i]
+    step = 1.0  # largest_step of the drag moment's thrusts
+    for i in range(4):
+        slope = inverse[4 * i + 3] * wrench_rotor[3]
+        if slope > 0.0:
+            step = min(step, (max_thrust - thrusts[i]) / slope)
+        elif slope < 0.0:
+            step = min(step, -thrusts[i] / slope)
+    step = max(step, 0.0)
+    for i in range(4):
+        thrusts[i] += step * inverse[4 * i + 3] * wrench_rotor[3]
 
 
 @njit(cache=True, fastmath=False)
@@ -464,6 +476,21 @@ def control(reference, policy_input, mode, buffers, ctrl):
     )
     max_thrust, max_torque = constants[K.MAX_THRUST], constants[K.MAX_TORQUE]
     inverse = constants[K.ALLOCATION_INVERSE : K.ALLOCATION_INVERSE + 16]
+    allocation = constants[K.ALLOCATION : K.ALLOCATION + 16]
+    lead = constants[K.LEAD_GAIN]
+    wrench_acting = scratch[B_VECTOR + 9, 0:4]
+    if lead > 0.0:  # rotor-lag lead: w + g (w - N x), x the thrusts acting (eq. in TwoLoopController.allocate)
+        for i in range(4):
+            acc = 0.0
+            for j in range(4):
+                acc += allocation[4 * i + j] * state[S.LEAD_ROTOR + j]
+            wrench_acting[i] = acc
+        wrench_rotor = (
+            wrench_rotor[0] + lead * (wrench_rotor[0] - wrench_acting[0]),
+            wrench_rotor[1] + lead * (wrench_rotor[1] - wrench_acting[1]),
+            wrench_rotor[2] + lead * (wrench_rotor[2] - wrench_acting[2]),
+            wrench_rotor[3] + lead * (wrench_rotor[3] - wrench_acting[3]),
+        )
     baseline = state[S.BASELINE : S.BASELINE + 6]
     feasible = True
     for i in range(4):
@@ -476,17 +503,18 @@ def control(reference, policy_input, mode, buffers, ctrl):
         if not inside:
             state[S.SATURATION_SUM + i] += 1.0
     if constants[K.ALLOCATION_PRIORITY] != 0.0 and not feasible:
-        _prioritized_thrusts(inverse, wrench_rotor, max_thrust, baseline, scratch[B_VECTOR + 9, 4:8])
+        _prioritized_thrusts(inverse, wrench_rotor, max_thrust, baseline, scratch[B_VECTOR + 10 : B_VECTOR + 12, 0:4])
     for i in range(4):
         baseline[i] = _clip(baseline[i], 0.0, max_thrust)
     if constants[K.SERVO_ACHIEVED_MOMENT] != 0.0:
-        # the rotor-frame moment N[1:4] sigma of the saturated thrusts, to world: R2 mu2
-        allocation = constants[K.ALLOCATION : K.ALLOCATION + 16]
+        # the rotor-frame moment N[1:4] sigma of the saturated thrusts (the lead undone), to world: R2 mu2
         rotor_moment = scratch[B_VECTOR + 9, 4:7]
         for i in range(3):
             acc = 0.0
             for j in range(4):
                 acc += allocation[4 * (i + 1) + j] * baseline[j]
+            if lead > 0.0:
+                acc = (acc + lead * wrench_acting[i + 1]) / (1.0 + lead)
             rotor_moment[i] = acc
         moment = (
             r2[0] * rotor_moment[0] + r2[1] * rotor_moment[1] + r2[2] * rotor_moment[2],
@@ -502,6 +530,10 @@ def control(reference, policy_input, mode, buffers, ctrl):
         state[S.SATURATION_SUM + 4] += 1.0
     if abs(torque1) > max_torque:
         state[S.SATURATION_SUM + 5] += 1.0
+
+    rotor_blend = constants[K.ROTOR_BLEND]
+    for i in range(4):  # the lead's lag model advances with the controller's own thrusts
+        state[S.LEAD_ROTOR + i] = state[S.LEAD_ROTOR + i] + rotor_blend * (baseline[i] - state[S.LEAD_ROTOR + i])
 
     # --- policy input and saturation
     applied = state[S.APPLIED : S.APPLIED + 6]
@@ -519,7 +551,6 @@ def control(reference, policy_input, mode, buffers, ctrl):
 
     # --- observer, with the thrust acting now (controller-side rotor-lag estimate)
     thrusts_acting = scratch[B_VECTOR + 9, 0:4]
-    rotor_blend = constants[K.ROTOR_BLEND]
     for i in range(4):
         thrusts_acting[i] = state[S.ROTOR + i]
         state[S.ROTOR + i] = state[S.ROTOR + i] + rotor_blend * (applied[i] - state[S.ROTOR + i])
