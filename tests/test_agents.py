@@ -368,9 +368,10 @@ def test_agents_bench_adds_the_ppo_row_to_the_simulator_table():
     assert "ppo" in bench.build_parser((*bench.SKIPPABLE, "ppo")).format_help()
 
 
-def test_the_controller_flies_the_full_action_interface_at_its_default_rate_and_not_at_50_hz():
-    """Why the full mode acts at 500 Hz: through the interface (its own command held over the
-    period) the controller holds these hovers at 500 Hz and loses them at 50 Hz."""
+def test_the_controller_flies_the_full_action_interface_at_its_default_rate():
+    """Through the interface (its own command held over the period) the controller holds
+    these hovers at the full mode's 500 Hz. (The former baseline lost them at 50 Hz, which
+    chose that rate; the baseline with the rotor-lag lead holds them at 50 Hz too.)"""
     import gymnasium as gym
 
     def lost(rate_hz: int) -> int:
@@ -388,4 +389,3 @@ def test_the_controller_flies_the_full_action_interface_at_its_default_rate_and_
 
     assert gym.make("ODQuad-Hover-Full-v0").unwrapped.policy_rate_hz == 500
     assert lost(500) == 0
-    assert lost(50) >= 2

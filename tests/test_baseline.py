@@ -8,14 +8,16 @@ import numpy as np
 import pytest
 
 import odquad_gym
-from odquad_gym.analysis import linearize, saturation
+from odquad_gym.analysis import linearize, margins, saturation
 from odquad_gym.scenarios import envelope
 from odquad_gym.scenarios.common import zero_residual_infos
 
 # ODQuad-Hover-v0 seeds that the paper's per-rotor clip lost (attitude_error / collision
 # within 1.5 s of a hover) before the prioritized allocation
 LOST_HOVER_SEEDS = [5, 13, 25, 59, 60, 92]
-CLIP = saturation.ALLOCATIONS["clip"]
+# the paper's per-rotor clip on the controller as it was then (before the rotor-lag margins:
+# Table 1 joint gains, no lead), which these seeds were found with
+CLIP = {**saturation.ALLOCATIONS["clip"], **margins.FORMER_DEFAULT}
 
 
 def zero_residual_outcomes(env_id: str, seeds: list[int], **overrides) -> list[str]:
@@ -83,13 +85,18 @@ def test_saturation_analysis_names_the_rotors_in_the_lost_episode():
     assert priority["successes"] == 1
 
 
-def test_linearization_is_stable_and_rotor_lag_takes_the_damping():
+def test_linearization_is_stable_and_the_lead_gives_back_the_damping_the_rotor_lag_took():
+    """The former default's least-damped mode had 0.21 with the 20 ms lag and 0.37 without;
+    the lead and the joint gains keep about 0.35 with the lag."""
     with_lag = linearize.analyse(linearize.TrimPoint("hover"), settle_s=4.0)
     without_lag = linearize.analyse(linearize.TrimPoint("hover", motor_lag=False), settle_s=4.0)
-    for result in (with_lag, without_lag):
+    former = linearize.analyse(linearize.TrimPoint("hover"), 4.0, margins.controllers()["former default"])
+    for result in (with_lag, without_lag, former):
         assert result["at_trim"] and result["stable"] and not result["saturated"]
         assert np.allclose(result["thrusts_at_trim_N"], odquad_gym.params.ODQuadParams.default().hover_thrust)
-    assert with_lag["least_damped_modes"][0]["damping"] < 0.3 < without_lag["least_damped_modes"][0]["damping"]
+    damping = {name: r["least_damped_modes"][0]["damping"] for name, r in
+               (("with", with_lag), ("without", without_lag), ("former", former))}
+    assert damping["former"] < 0.25 < 0.3 < damping["with"] and damping["without"] > 0.3, damping
 
 
 def test_a_smooth_pitched_user_reference_holds_where_the_clip_lost_it():
@@ -114,3 +121,44 @@ def test_fault_table_cases_end_as_reported():
     assert not lost[0]["survived"] and lost[0]["end_s"] > faults.ONSET_S
     assert faults.describe(lost).startswith("1/1 terminated (attitude_error; at 2.")
     assert faults.describe(survived).startswith("survived: ")
+
+
+def _uniform_plant(**values) -> dict:
+    """A model_mismatch block that changes only the named effects (every other one nominal)."""
+    from odquad_gym.scenarios.mismatch import NEUTRAL
+
+    block = {"enabled": True, **NEUTRAL, "rotor_time_constant": [0.02, 0.02]}
+    block.update({key: [value, value] for key, value in values.items()})
+    return block
+
+
+def test_the_baseline_holds_slow_rotors_and_a_light_vehicle():
+    """The cliff was 33 ms of rotor lag (every hover lost at 33-40 ms, and at 30 ms with
+    masses x 0.9); the lead and the joint gains move it beyond 45 ms."""
+    slow = _uniform_plant(rotor_time_constant=0.045)
+    assert zero_residual_outcomes("ODQuad-Hover-v0", [7001, 7002], model_mismatch=slow) == ["", ""]
+    light = _uniform_plant(rotor_time_constant=0.04, mass_scale=0.85)
+    assert zero_residual_outcomes("ODQuad-Hover-v0", [7003], model_mismatch=light) == [""]
+    former = {"gains": {"joints": {"kp": [375.0, 375.0], "kd": [25.5, 25.5]}}, "rotor_lag_compensation": {"enabled": False}}
+    assert all(zero_residual_outcomes("ODQuad-Hover-v0", [7001], model_mismatch=slow, controller=former))
+
+
+def test_margins_place_the_default_inside_and_the_former_default_outside():
+    from odquad_gym.analysis import margins
+    from odquad_gym.analysis.linearize import PlantChange, TrimPoint
+
+    trim, configs = TrimPoint("hover yaw 0"), margins.controllers()
+    slow = PlantChange(rotor_time_constant=0.04)
+    assert margins.spectral_radius(trim, configs["default"], slow, 4.0) < 1.0
+    assert margins.spectral_radius(trim, configs["former default"], slow, 4.0) > 1.0
+    light = PlantChange(rotor_time_constant=0.04, mass_scale=0.85)
+    assert margins.spectral_radius(trim, configs["default"], light, 4.0) < 1.0
+
+
+def test_margin_bisection_finds_a_hand_checked_boundary():
+    from odquad_gym.analysis.margins import BISECTIONS, boundary
+
+    step = 2.0 ** -BISECTIONS
+    assert 0.3 - step <= boundary(lambda x: x < 0.3, 0.0, 1.0) < 0.3
+    assert 0.7 < boundary(lambda x: x > 0.7, 1.0, 0.0) <= 0.7 + step
+    assert boundary(lambda x: True, 0.0, 1.0) == 1.0

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import json
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import mujoco
@@ -47,6 +47,7 @@ LOOP_REGISTERS = (
     ("PID integral", kernels.S.INTEGRAL, 8),
     ("joint-reference filter", kernels.S.FILTER, 6),
     ("rotor-lag estimate", kernels.S.ROTOR, 4),
+    ("lead's rotor-lag model", kernels.S.LEAD_ROTOR, 4),
     ("observer residual", kernels.S.RESIDUAL, 8),
     ("compensation J_C^T h_C", kernels.S.GENERALIZED, 8),
     ("observer momentum", kernels.S.MOMENTUM, 8),
@@ -58,6 +59,18 @@ RELATIVE_STEP = 1e-6  # central-difference step per unit of the state's scale
 SETTLE_TOLERANCE = 1e-7  # largest state change over the last settling step that counts as trim
 TOP_MODES = 6
 OSCILLATION_HZ = 0.1  # modes below this are drifts (integrators), not oscillations
+
+
+@dataclass(frozen=True)
+class PlantChange:
+    """How the linearized plant differs from the vehicle the controller knows (all uniform):
+    every rotor's lag (s; None: the nominal one), every body's mass x ``mass_scale``, every
+    rotor's thrust x ``thrust_gain``, and the motion capture ``latency`` s late."""
+
+    rotor_time_constant: float | None = None
+    mass_scale: float = 1.0
+    thrust_gain: float = 1.0
+    latency: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -89,24 +102,37 @@ def default_trims() -> list[TrimPoint]:
 class LinearizedLoop:
     """One trim point's loop, its state vector and the one-period map F(x)."""
 
-    def __init__(self, trim: TrimPoint, params: ODQuadParams | None = None) -> None:
+    def __init__(
+        self, trim: TrimPoint, params: ODQuadParams | None = None, controller_config=None,
+        plant_change: PlantChange | None = None,
+    ) -> None:
         params = params if params is not None else ODQuadParams.default()
+        change = plant_change if plant_change is not None else PlantChange()
         attitude = np.radians([trim.roll_deg, trim.pitch_deg, trim.yaw_deg])
+        config = controller_config if controller_config is not None else _controller(trim)
         self.loop = build_loop(
             Hover(HOVER_POSITION, attitude),
             compensation=trim.compensation,
             scene=SceneGeometry(with_object=False),
-            noise=SensorNoise().scaled(0.0),  # no noise, the default encoder filter
-            controller_config=_controller(trim),
+            # no noise, the default encoder filter
+            noise=replace(SensorNoise().scaled(0.0), pose_latency=change.latency),
+            controller_config=config,
             fast=True,
             params=params,
             motor_lag=trim.motor_lag,
         )
+        plant = self.loop.plant
+        if change.rotor_time_constant is not None:
+            plant.set_rotor_time_constants(np.full(4, change.rotor_time_constant))
+        plant.set_vehicle_inertials(np.full(3, change.mass_scale), np.ones((3, 3)), np.zeros(3))
+        plant.set_actuator_gains(np.full(4, change.thrust_gain), np.ones(4), np.ones(2))
+        # the motion-capture delay line: its newest samples are state too, in ring-relative order
+        self.latency_samples = self.loop.sensor.latency_samples
         q0 = np.concatenate([HOVER_POSITION, attitude, equilibrium_joints(attitude, params.joint_limit)])
         self.loop.reset(q0)
         model = self.loop.plant.model
         self.nv, self.na = model.nv, model.na
-        self.size = 2 * self.nv + self.na + sum(size for _, _, size in LOOP_REGISTERS)
+        self.size = 2 * self.nv + self.na + sum(size for _, _, size in LOOP_REGISTERS) + 9 * self.latency_samples
         self._qpos0 = np.empty(model.nq)
         self._full = mujoco.mjtState.mjSTATE_INTEGRATION
 
@@ -117,7 +143,14 @@ class LinearizedLoop:
         dq = np.zeros(self.nv)
         mujoco.mj_differentiatePos(model, dq, 1.0, self._qpos0, data.qpos)
         registers = [self.loop.state[offset : offset + size] for _, offset, size in LOOP_REGISTERS]
-        return np.concatenate([dq, data.qvel, data.act, *registers])
+        return np.concatenate([dq, data.qvel, data.act, *registers, *[self.loop.state[i] for i in self._ring()]])
+
+    def _ring(self) -> list[np.ndarray]:
+        """State indices of the delay line's newest samples, newest first (the ring's slots
+        move each step; their order relative to the newest does not)."""
+        count = int(self.loop.state[kernels.S.HISTORY_COUNT])
+        slots = [(count - 1 - j) % kernels.HISTORY_SAMPLES for j in range(self.latency_samples)]
+        return [kernels.S.POSE_HISTORY + 9 * slot + np.arange(9) for slot in slots]
 
     def set(self, x: np.ndarray) -> None:
         data = self.loop.plant.data
@@ -131,6 +164,9 @@ class LinearizedLoop:
         for _, offset, size in LOOP_REGISTERS:
             self.loop.state[offset : offset + size] = x[cursor : cursor + size]
             cursor += size
+        for indices in self._ring():
+            self.loop.state[indices] = x[cursor : cursor + 9]
+            cursor += 9
         mujoco.mj_forward(model, data)
 
     def labels(self) -> list[str]:
@@ -140,7 +176,8 @@ class LinearizedLoop:
         for name, _, size in LOOP_REGISTERS:
             parts = COORDINATES if size == 8 else [str(i) for i in range(size)]
             loop += [f"{name} {part}" for part in parts]
-        return plant + loop
+        ring = [f"pose delay line {j} {i}" for j in range(self.latency_samples) for i in range(9)]
+        return plant + loop + ring
 
     def settle(self, seconds: float) -> float:
         """Fly to the trim; returns max |F(x) - x| there (0 at an exact fixed point)."""
@@ -208,8 +245,8 @@ def least_damped(found: list[dict], count: int = TOP_MODES) -> list[dict]:
     return sorted(oscillatory, key=lambda m: m["damping"])[:count]
 
 
-def analyse(trim: TrimPoint, settle_s: float) -> dict:
-    system = LinearizedLoop(trim)
+def analyse(trim: TrimPoint, settle_s: float, controller_config=None) -> dict:
+    system = LinearizedLoop(trim, controller_config=controller_config)
     drift = system.settle(settle_s)
     jac, saturation = system.jacobian()
     found = modes(jac, system.loop.control_period, system.labels(), system.nv)
