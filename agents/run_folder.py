@@ -63,7 +63,7 @@ from typing import Any, Self
 
 import numpy as np
 
-from odquad_gym.config import quote, read_text
+from odquad_gym.config import quote, read_json, read_text
 
 MODEL_FILE = "model.zip"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
@@ -89,6 +89,8 @@ ARTIFACT_FORMAT = 1
 MAX_ARTIFACT_BYTES = 1 << 30
 # run.json grows by one session per resume: a few KB; a MiB is thousands of sessions.
 MAX_MANIFEST_BYTES = 1 << 20
+# eval.json grows by ~50 bytes per evaluation: 16 MiB is 300,000 evaluations.
+MAX_HISTORY_BYTES = 16 << 20
 STATS_KEYS = ("obs_mean", "obs_var", "obs_count", "ret_mean", "ret_var", "ret_count", "num_timesteps")
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
@@ -548,6 +550,7 @@ OPTIONAL_MANIFEST_TYPES: dict[str, tuple[type, ...]] = {
     "status": (str,),
     "versions": (dict,),
     "sessions": (list,),
+    "best": (dict,),  # {"timesteps", "mean_return"} of best_policy.pt (train.py's periodic evaluation)
 }
 
 
@@ -564,8 +567,8 @@ def read_manifest(folder: str | os.PathLike) -> dict[str, Any]:
     if not path.is_file():
         raise RunFolderError(f"{where} has no {MANIFEST_FILE}: not a train.py run folder")
     try:
-        manifest = json.loads(read_text(path, MANIFEST_FILE, MAX_MANIFEST_BYTES))
-    except (ValueError, RecursionError) as error:  # JSONDecodeError, size, encoding
+        manifest = read_json(path, MANIFEST_FILE, MAX_MANIFEST_BYTES)
+    except ValueError as error:  # JSON, nesting, size, encoding
         raise RunFolderError(f"{where}: {MANIFEST_FILE} is corrupt ({quote(str(error))})") from None
     if not isinstance(manifest, dict):
         raise RunFolderError(f"{where}: {MANIFEST_FILE} is corrupt (not a JSON object)")
@@ -583,6 +586,30 @@ def read_manifest(folder: str | os.PathLike) -> dict[str, Any]:
     if not all(isinstance(session, dict) for session in manifest.get("sessions", [])):
         raise RunFolderError(f"{where}: {MANIFEST_FILE} is corrupt (sessions: expected an array of objects)")
     return manifest
+
+
+def read_eval_history(folder: str | os.PathLike) -> list[dict[str, Any]]:
+    """``eval.json``: ``[{"timesteps": int, "mean_return": float}, ...]`` ([] if absent); RunFolderError if corrupt."""
+    folder = Path(folder)
+    path = folder / EVAL_FILE
+    if not path.exists():
+        return []
+    where = f"run folder {str(folder)!r}: {EVAL_FILE}"
+    try:
+        history = read_json(path, EVAL_FILE, MAX_HISTORY_BYTES)
+    except ValueError as error:
+        raise RunFolderError(f"{where} is corrupt ({quote(str(error))})") from None
+    if not isinstance(history, list):
+        raise RunFolderError(f"{where} is corrupt (not a JSON array)")
+    for entry in history:
+        if (
+            not isinstance(entry, dict)
+            or type(entry.get("timesteps")) is not int
+            or not isinstance(entry.get("mean_return"), (int, float, type(None)))
+            or isinstance(entry.get("mean_return"), bool)
+        ):
+            raise RunFolderError(f"{where} is corrupt (entry {quote(entry)}: expected timesteps and mean_return)")
+    return history
 
 
 def check_compatible(manifest: dict[str, Any], env, env_id: str, where: str) -> list[str]:

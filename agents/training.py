@@ -34,7 +34,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import datetime as _dt
-import json
+import math
 import os
 import shlex
 import shutil
@@ -59,6 +59,7 @@ from agents.config import (
     validate_config,
 )
 from odquad_gym.cli import ArgumentParser, fail, int_in, output_dir
+from odquad_gym.config import read_text
 from odquad_gym.outputs import timestamped
 
 SECONDS_PER_MINUTE = 60.0
@@ -174,6 +175,7 @@ def _callbacks():
 
         def _on_step(self) -> bool:
             rf.save_artifacts(self.model, self.run.path, rf.BEST_PREFIX)
+            self.run.record_best(self.num_timesteps, self.parent.best_mean_reward)
             return True
 
     class RecordEval(BaseCallback):
@@ -186,11 +188,13 @@ def _callbacks():
             return True
 
     class SeededEval(EvalCallback):
-        """EvalCallback on the same episodes every time: the eval env is reseeded before each evaluation."""
+        """EvalCallback on the same episodes every time (the eval env is reseeded before each evaluation),
+        starting from the run's best return: a resumed session replaces best_* only on a better evaluation."""
 
-        def __init__(self, *args, eval_seed: int, **kwargs) -> None:
+        def __init__(self, *args, eval_seed: int, best_mean_reward: float, **kwargs) -> None:
             super().__init__(*args, **kwargs)
             self.eval_seed = eval_seed
+            self.best_mean_reward = best_mean_reward
 
         def _on_step(self) -> bool:
             if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
@@ -208,12 +212,26 @@ class RunFolder:
         self.path = path
         self.manifest = manifest
         self.lock = lock
-        self.eval_history: list[dict] = []
-        eval_file = path / rf.EVAL_FILE
-        if eval_file.is_file():
-            with contextlib.suppress(ValueError, OSError):
-                history = json.loads(eval_file.read_text())
-                self.eval_history = [e for e in history if isinstance(e, dict)] if isinstance(history, list) else []
+        self.eval_history: list[dict] = rf.read_eval_history(path)  # a corrupt file is refused, not reset
+
+    @property
+    def best_mean_return(self) -> float:
+        """The mean return of ``best_policy.pt`` (what a new evaluation must beat); -inf if there is none.
+
+        run.json's ``best``; for a folder of an older version (no ``best``), the best of eval.json.
+        """
+        if not rf.artifact_paths(self.path, rf.BEST_PREFIX)["policy"].is_file():
+            return -math.inf
+        best = self.manifest.get("best")
+        if isinstance(best, dict) and _is_number(best.get("mean_return")):
+            return float(best["mean_return"])
+        returns = [entry["mean_return"] for entry in self.eval_history if _is_number(entry["mean_return"])]
+        return max(returns, default=-math.inf)
+
+    def record_best(self, timesteps: int, mean_return: float) -> None:
+        """After the best_* files are saved: their evaluation in run.json, what a resume restores."""
+        self.manifest["best"] = {"timesteps": int(timesteps), "mean_return": float(mean_return)}
+        self.write_manifest()
 
     def write_manifest(self) -> None:
         self.manifest["updated"] = _now()
@@ -225,8 +243,9 @@ class RunFolder:
         if sessions and sessions[-1].get("status") == "running":
             # its process is gone (we hold the lock): killed before it could record its end
             sessions[-1]["status"] = "killed"
+        command_file = self.path / rf.COMMAND_FILE
+        previous = read_text(command_file, rf.COMMAND_FILE, rf.MAX_MANIFEST_BYTES) if command_file.exists() else ""
         rf.atomic_write(self.path / rf.CONFIG_FILE, dump_config(config))
-        previous = (self.path / rf.COMMAND_FILE).read_text() if (self.path / rf.COMMAND_FILE).is_file() else ""
         rf.atomic_write(self.path / rf.COMMAND_FILE, previous + command + "\n")
         session = {"started": _now(), "command": command, "start_timesteps": int(start_steps), "status": "running"}
         if notes:
@@ -264,6 +283,10 @@ class RunFolder:
     def record_eval(self, timesteps: int, mean_return: float) -> None:
         self.eval_history.append({"timesteps": int(timesteps), "mean_return": float(mean_return)})
         rf.atomic_write_json(self.path / rf.EVAL_FILE, self.eval_history)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def default_run_dir(config_path: Path) -> Path:
@@ -510,6 +533,7 @@ def _run(prepared: Prepared, command: str, progress_bar: bool, handle_signals: b
                 SeededEval(
                     eval_env,
                     eval_seed=config["eval"]["seed"],
+                    best_mean_reward=run.best_mean_return,
                     n_eval_episodes=config["eval"]["episodes"],
                     eval_freq=max(config["eval"]["freq"] // config["n_envs"], 1),
                     deterministic=config["eval"]["deterministic"],

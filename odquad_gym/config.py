@@ -18,6 +18,7 @@ Every message quotes a value through :func:`quote`, which keeps a short prefix o
 from __future__ import annotations
 
 import difflib
+import json
 import reprlib
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -118,6 +119,20 @@ def read_text(path: str | Path, what: str = "config file", limit: int = MAX_YAML
         return data.decode("utf-8")
     except UnicodeDecodeError:
         raise ValueError(f"{what} {str(path)!r} is not UTF-8 text") from None
+
+
+def read_json(path: str | Path, what: str = "JSON file", limit: int = MAX_YAML_BYTES) -> Any:
+    """A JSON file of at most ``limit`` bytes (:func:`read_text`) parsed; ValueError naming the file otherwise.
+
+    Nesting too deep for the parser (``[[[[...``) is a ValueError too, not a RecursionError.
+    """
+    text = read_text(path, what, limit)
+    try:
+        return json.loads(text)
+    except ValueError as error:  # JSONDecodeError
+        raise ValueError(f"{what} {str(path)!r} is not valid JSON ({quote(str(error))})") from None
+    except RecursionError:
+        raise ValueError(f"{what} {str(path)!r} is nested too deeply to be read") from None
 
 
 def load_yaml(path: str | Path) -> dict[str, Any]:
