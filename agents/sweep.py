@@ -80,6 +80,7 @@ from odquad_gym.config import (
     number,
     optional,
     quote,
+    read_json,
     read_text,
 )
 
@@ -318,13 +319,10 @@ def run_metrics(run_dir: Path) -> dict[str, Any]:
     """Final figures of a run folder: steps, status, last and best evaluation return."""
     manifest = rf.read_manifest(run_dir)
     metrics: dict[str, Any] = {"num_timesteps": manifest["num_timesteps"], "run_status": manifest.get("status")}
-    eval_file = run_dir / rf.EVAL_FILE
-    with contextlib.suppress(ValueError, OSError):
-        history = json.loads(eval_file.read_text()) if eval_file.is_file() else []
-        returns = [e["mean_return"] for e in history if isinstance(e, dict) and isinstance(e.get("mean_return"), float)]
-        if returns:
-            metrics["eval_mean_return_last"] = returns[-1]
-            metrics["eval_mean_return_best"] = max(returns)
+    returns = [e["mean_return"] for e in rf.read_eval_history(run_dir) if isinstance(e["mean_return"], float)]
+    if returns:
+        metrics["eval_mean_return_last"] = returns[-1]
+        metrics["eval_mean_return_best"] = max(returns)
     metrics["sessions"] = len(manifest.get("sessions", []))
     return metrics
 
@@ -428,11 +426,24 @@ def read_index(folder: str | os.PathLike) -> dict[str, Any]:
     if not path.is_file():
         raise ValueError(f"{where} has no {SWEEP_FILE}: not a sweep folder (python -m agents.sweep writes it)")
     try:
-        data = json.loads(read_text(path, SWEEP_FILE, rf.MAX_MANIFEST_BYTES * 16))
+        data = read_json(path, SWEEP_FILE, rf.MAX_MANIFEST_BYTES * 16)
     except ValueError as error:
         raise ValueError(f"{where}: {SWEEP_FILE} is corrupt ({quote(str(error))})") from None
     if not isinstance(data, dict) or data.get("format") != SWEEP_FORMAT or not isinstance(data.get("trials"), dict):
         raise ValueError(f"{where}: {SWEEP_FILE} is not a sweep index of format {SWEEP_FORMAT}")
+    # every path a reader takes from the index stays inside the folder: a config name is a file name
+    # (configs/<config>.yaml, evaluation/<config>/), a run_dir a folder below runs/
+    inside = folder.resolve()
+    for name, entry in data["trials"].items():
+        if not isinstance(entry, dict) or not isinstance(entry.get("config"), str) or not isinstance(entry.get("run_dir"), str):
+            raise ValueError(f"{where}: {SWEEP_FILE}: trial {quote(name)} is corrupt")
+        if not NAME_PATTERN.fullmatch(entry["config"]):
+            raise ValueError(
+                f"{where}: {SWEEP_FILE}: trial {quote(name)}: config {quote(entry['config'])} is not a config name "
+                "(letters, digits and _.=+-)"
+            )
+        if inside not in (folder / entry["run_dir"]).resolve().parents:
+            raise ValueError(f"{where}: {SWEEP_FILE}: trial {quote(name)}: run_dir {quote(entry['run_dir'])} is outside it")
     return data
 
 
@@ -440,7 +451,7 @@ def _worker_error(trial) -> str:
     """The error of a trial that could not report it (its worker died): the last line of Ray's trace."""
     text = None
     with contextlib.suppress(Exception):  # Ray's error file may be missing; the sweep must still be recorded
-        text = Path(trial.error_file).read_text() if trial.error_file else trial.get_error()
+        text = read_text(trial.error_file, "Ray's error file", rf.MAX_MANIFEST_BYTES) if trial.error_file else trial.get_error()
     lines = [line.strip() for line in str(text or "").splitlines() if line.strip()]
     where = f" (Ray's trace: {trial.error_file})" if getattr(trial, "error_file", None) else ""
     return (lines[-1][:MAX_ERROR_CHARS] if lines else "the trial's Ray worker failed") + where

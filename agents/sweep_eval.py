@@ -29,7 +29,6 @@ means, the table) and each config's ``comparison.json`` under ``<out>/<config>/`
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -41,9 +40,12 @@ from agents import run_folder as rf
 from agents import statistics as st
 from agents.sweep import CONFIGS_DIR, FINISHED, read_index
 from odquad_gym.cli import ArgumentParser, fail
+from odquad_gym.config import quote, read_json
 
 OUTPUT_FILE = "sweep_evaluation.json"
 PLOT_FILE = "sweep_evaluation.png"
+# a sweep_evaluation.json holds per config a few numbers per seed and episode: ~10 KB for the studies
+MAX_EVALUATION_BYTES = 64 << 20
 ERROR_METRICS = ("pos_rms_mm", "att_rms_deg")  # lower is better; paired against the controller
 ANALYTIC_AGENT = "analytic"  # agents.evaluate's reference row
 
@@ -183,9 +185,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name in args.files:  # each file read and formatted once; a bad one is named
         path = Path(name)
         try:
-            rows += markdown_rows(path.parent.name, json.loads(path.read_text()))
-        except (OSError, ValueError, KeyError, TypeError) as error:
-            return fail(parser.prog, f"{name}: not a readable sweep evaluation ({type(error).__name__}: {str(error)[:80]})")
+            content = read_json(path, OUTPUT_FILE, MAX_EVALUATION_BYTES)
+        except ValueError as error:  # missing, not a file, too large, not JSON (the message names the file)
+            return fail(parser.prog, str(error))
+        try:
+            rows += markdown_rows(path.parent.name, content)
+        except (ValueError, KeyError, TypeError) as error:
+            return fail(parser.prog, f"{name}: not a readable sweep evaluation ({type(error).__name__}: {quote(str(error))})")
     print("\n".join([MARKDOWN_HEADER, *rows]))
     return 0
 
@@ -218,16 +224,11 @@ def evaluate_sweep(
     out = Path(out) if out is not None else folder / "evaluation"
     groups: dict[str, list[Path]] = {}
     left_out: dict[str, str] = {}
-    for name, entry in index["trials"].items():
-        if not isinstance(entry, dict) or not isinstance(entry.get("config"), str):
-            raise ValueError(f"sweep folder {str(folder)!r}: sweep.json: trial {name!r} is corrupt")
+    for name, entry in index["trials"].items():  # read_index checked every config name and run_dir
         if entry.get("status") != FINISHED:
             left_out[name] = str(entry.get("status"))
             continue
-        run_dir = folder / str(entry["run_dir"])
-        if folder.resolve() not in run_dir.resolve().parents:
-            raise ValueError(f"sweep folder {str(folder)!r}: trial {name!r}: run_dir {entry['run_dir']!r} is outside it")
-        groups.setdefault(entry["config"], []).append(run_dir)
+        groups.setdefault(entry["config"], []).append(folder / entry["run_dir"])
     if not groups:
         raise ValueError(f"sweep folder {str(folder)!r} has no finished trial to evaluate (statuses: {left_out})")
     result: dict[str, Any] = {

@@ -63,3 +63,99 @@ def test_a_folder_without_a_recorded_best_restores_the_best_of_eval_json(evaluat
     assert RunFolder(evaluated_run, data, lock=None).best_mean_return == data["best"]["mean_return"] == max(returns)
     data.pop("best")  # written by a version before the best was persisted
     assert RunFolder(evaluated_run, data, lock=None).best_mean_return == max(returns)
+
+
+# ------------------------------------------------------------------ medium 1: evaluate --sweep stays inside the sweep
+def write_index(folder: Path, **trial) -> Path:
+    entry = {"config": "base", "seed": 0, "run_dir": "runs/base/seed_0", "status": "finished", **trial}
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "sweep.json").write_text(json.dumps({"format": 1, "trials": {"base/seed_0": entry}}))
+    return folder
+
+
+@pytest.mark.parametrize("config", ["../../outside", "/tmp/odquad-outside", "a/b"])
+def test_evaluate_sweep_refuses_a_config_name_that_is_a_path(tmp_path, capsys, config):
+    from agents.evaluate import main as evaluate_main
+
+    outside = tmp_path / "outside.yaml"
+    outside.write_text((ROOT / "configs" / "ppo_residual_hover.yaml").read_text())
+    sweep = write_index(tmp_path / "a" / "sweep", config=config)
+    before = sorted(tmp_path.rglob("*"))
+    assert cli_exit(evaluate_main, ["--sweep", str(sweep), "--episodes", "1"]) == 2
+    assert "is not a config name" in one_line_error(capsys)
+    assert sorted(tmp_path.rglob("*")) == before and not Path("/tmp/odquad-outside").exists()
+
+
+def test_evaluate_sweep_refuses_a_run_dir_outside(tmp_path, capsys):
+    from agents.evaluate import main as evaluate_main
+
+    sweep = write_index(tmp_path / "sweep", run_dir="../elsewhere")
+    assert cli_exit(evaluate_main, ["--sweep", str(sweep)]) == 2
+    assert "is outside it" in one_line_error(capsys)
+
+
+# ------------------------------------------------------------------ medium 6 + minors: every JSON read is bounded
+def sparse(path: Path, size: int) -> Path:
+    with path.open("wb") as handle:
+        handle.truncate(size)
+    return path
+
+
+def test_a_huge_eval_json_is_refused_on_resume_without_reading_it(evaluated_run, tmp_path, capsys):
+    import shutil
+    import tracemalloc
+
+    run_dir = shutil.copytree(evaluated_run, tmp_path / "run")
+    sparse(run_dir / rf.EVAL_FILE, 3 << 30)
+    tracemalloc.start()
+    code = cli_exit(train_main, ["--resume", str(run_dir), "--total-timesteps", "384", "--no-compare"])
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert code == 2 and peak < 200 << 20
+    assert "eval.json" in one_line_error(capsys)
+    assert manifest(run_dir) == manifest(evaluated_run)  # nothing written
+
+
+@pytest.mark.parametrize("content", ["[1, 2", '{"timesteps": 1}', '[{"timesteps": "x", "mean_return": 1.0}]',
+                                     "[" * 100_000 + "]" * 100_000])
+def test_a_corrupt_eval_json_is_refused_not_reset(evaluated_run, tmp_path, capsys, content):
+    import shutil
+
+    run_dir = shutil.copytree(evaluated_run, tmp_path / "run")
+    (run_dir / rf.EVAL_FILE).write_text(content)
+    assert cli_exit(train_main, ["--resume", str(run_dir), "--total-timesteps", "384", "--no-compare"]) == 2
+    assert "eval.json is corrupt" in one_line_error(capsys)
+    assert (run_dir / rf.EVAL_FILE).read_text() == content
+
+
+def test_sweep_json_and_sweep_evaluations_are_read_bounded(tmp_path, capsys):
+    from agents import sweep as sw
+    from agents.sweep_eval import main as sweep_eval_main
+
+    folder = tmp_path / "sweep"
+    folder.mkdir()
+    (folder / "sweep.json").write_text("[" * 100_000 + "]" * 100_000)  # RecursionError before
+    with pytest.raises(ValueError, match="nested too deeply"):
+        sw.read_index(folder)
+    assert cli_exit(sweep_eval_main, ["/dev/zero"]) == 2  # grew without bound before
+    assert "is not a file" in one_line_error(capsys)
+    huge = sparse(tmp_path / "sweep_evaluation.json", 3 << 30)
+    assert cli_exit(sweep_eval_main, [str(huge)]) == 2
+    assert "larger than" in one_line_error(capsys)
+    nested = tmp_path / "nested" / "sweep_evaluation.json"
+    nested.parent.mkdir()
+    nested.write_text("[" * 100_000 + "]" * 100_000)
+    assert cli_exit(sweep_eval_main, [str(nested)]) == 2
+    assert "nested too deeply" in one_line_error(capsys)
+
+
+def test_sweep_metrics_read_eval_json_bounded(evaluated_run, tmp_path):
+    import shutil
+
+    from agents.sweep import run_metrics
+
+    run_dir = shutil.copytree(evaluated_run, tmp_path / "run")
+    assert run_metrics(run_dir)["eval_mean_return_best"] == manifest(run_dir)["best"]["mean_return"]
+    sparse(run_dir / rf.EVAL_FILE, 3 << 30)
+    with pytest.raises(ValueError, match="eval.json"):
+        run_metrics(run_dir)
