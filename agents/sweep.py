@@ -2,7 +2,7 @@
 
 ::
 
-    python -m agents.sweep configs/sweeps/hover_smoke.yaml                 # embedded Ray on this machine
+    python -m agents.sweep configs/sweeps/hover_smoke.yaml                 # a private local Ray (never a running cluster)
     python -m agents.sweep configs/sweeps/hover_smoke.yaml --address auto  # an existing cluster (or RAY_ADDRESS)
     python -m agents.evaluate --sweep runs/sweeps/hover_smoke               # IQM and CIs per config
 
@@ -89,6 +89,7 @@ SWEEP_FORMAT = 1
 CONFIGS_DIR = "configs"
 RUNS_DIR = "runs"
 RAY_DIR = "ray"
+LOCK_FILE = ".sweep.lock"
 # the mapping sections of a training config: a config's override of one is merged into the base's
 SECTIONS = ("env_overrides", "normalize", "eval", "comparison", "policy_kwargs", "policy_init")
 SWEEP_KEYS = ("seed", "total_timesteps")  # set per trial by the sweep, not by a config
@@ -150,12 +151,23 @@ def _name(key: str, value: Any) -> str:
     return text
 
 
+CPU_STEP = 1.0e-4  # Ray's resolution of a fractional resource
+
+
+def _cpus(key: str, value: Any) -> float:
+    """Ray resources of one trial: a number in (0, 1024], in Ray's steps of 0.0001 CPU (Ray accepts fractions)."""
+    cpus = number(0.0, 1024.0, low_open=True)(key, value)
+    if cpus < CPU_STEP or abs(cpus / CPU_STEP - round(cpus / CPU_STEP)) > 1e-6:
+        raise ValueError(f"{key}: {quote(value)} is not a multiple of {CPU_STEP:g} CPU (Ray's resolution), e.g. 0.5 or 1")
+    return cpus
+
+
 SWEEP_SCHEMA = {
     "base_config": _path,
     "output": _path,
     "seeds": _seeds,
     "total_timesteps": optional(integer(1, MAX_TIMESTEPS)),
-    "cpus_per_trial": number(0.0, 1024.0, low_open=True),  # Ray accepts fractions of a CPU
+    "cpus_per_trial": _cpus,
     "max_concurrent": optional(integer(1)),
     "configs": lambda key, value: value,  # checked by _configs
     "grid": lambda key, value: value,  # checked by _grid
@@ -479,25 +491,47 @@ class SweepResult:
         return 1 if any(status != FINISHED for status in self.statuses.values()) else 0
 
 
-CONNECT_TIMEOUT_S = 10.0  # a head node answers at once; Ray itself would retry for minutes
+CONNECT_TIMEOUT_S = 3.0  # a head node answers at once; Ray itself would retry for minutes
+ADDRESS_PATTERN = re.compile(r"(?P<scheme>ray://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):(?P<port>[0-9]{1,5})")
+# what an HTTP/2 server (gRPC: Ray's GCS and its client server) answers to a client's connection preface:
+# a SETTINGS frame (type 4) on stream 0
+HTTP2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
+HTTP2_SETTINGS_TYPE = 4
 
 
-def check_reachable(address: str) -> None:
-    """ValueError unless ``host:port`` accepts a connection (``auto`` and ``ray://`` are left to Ray)."""
-    host, sep, port = address.rpartition(":")
-    if not sep or not port.isdigit() or address.startswith("ray://"):
+def check_address(address: str) -> None:
+    """ValueError within seconds unless ``address`` is ``auto`` or a gRPC server at ``[ray://]host:port``.
+
+    Ray itself retries a wrong address for minutes (a port out of range, a host with no port,
+    an open port that is not Ray); this refuses them before the sweep folder changes.
+    """
+    if address == "auto":  # the cluster `ray start` left on this machine; Ray fails at once if none
         return
+    match = ADDRESS_PATTERN.fullmatch(address)
+    if match is None or not 1 <= int(match["port"]) <= 65535:
+        raise ValueError(
+            f"address: {quote(address)} is not auto, host:port or ray://host:port (port 1-65535), e.g. 10.0.0.1:6379"
+        )
+    host, port = match["host"].strip("[]"), int(match["port"])
     try:
-        socket.create_connection((host or "127.0.0.1", int(port)), timeout=CONNECT_TIMEOUT_S).close()
+        with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S) as connection:
+            if os.environ.get("RAY_USE_TLS", "0") not in ("1", "true"):  # gRPC in the clear: it speaks HTTP/2
+                connection.settimeout(CONNECT_TIMEOUT_S)
+                connection.sendall(HTTP2_PREFACE)
+                frame = connection.recv(9)
+                if len(frame) < 9 or frame[3] != HTTP2_SETTINGS_TYPE:
+                    raise ValueError(
+                        f"address: {quote(address)} answers, but not as a Ray head node (no gRPC server there)"
+                    )
     except OSError as error:
         raise ValueError(
-            f"address: no Ray head node answers at {address!r} ({error.strerror or error}); start one with "
+            f"address: no Ray head node answers at {quote(address)} ({error.strerror or error}); start one with "
             f"'ray start --head --port {port}'"
         ) from None
 
 
 def _init_ray(address: str | None) -> bool:
-    """Connect to ``address`` (or RAY_ADDRESS), else start an embedded Ray; whether this call started it."""
+    """Connect to ``address``, else start a private local Ray; whether this call started it."""
     import ray
 
     if ray.is_initialized():
@@ -505,14 +539,62 @@ def _init_ray(address: str | None) -> bool:
     # the workers import this checkout's code (a worktree or an unpacked copy), not another install's
     root = str(Path(__file__).resolve().parent.parent)
     python_path = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH", "")) if p)
-    ray.init(
-        address=address,  # None: RAY_ADDRESS if set, else a new local Ray
-        include_dashboard=False,  # nothing to set up, no port to open
-        runtime_env={"env_vars": {"PYTHONPATH": python_path}},
-        logging_level="WARNING",
-        log_to_driver=True,
-    )
+    try:
+        ray.init(
+            address=address or "local",  # "local": a new Ray of this process, never a cluster `ray start` left
+            include_dashboard=False,  # nothing to set up, no port to open
+            runtime_env={"env_vars": {"PYTHONPATH": python_path}},
+            logging_level="WARNING",
+            log_to_driver=True,
+        )
+    except ConnectionError as error:  # "auto" with no cluster, a head node that went away
+        raise ValueError(f"address: cannot connect to the Ray cluster {quote(address)} ({error})") from None
     return True
+
+
+def check_resources(sweep: Sweep, cpus: float) -> None:
+    """ValueError unless one trial fits the Ray cluster's ``cpus`` (Tune would wait for it forever)."""
+    if sweep.cpus_per_trial > cpus:
+        raise ValueError(
+            f"cpus_per_trial: {sweep.cpus_per_trial:g} is more than the {cpus:g} CPUs of the Ray cluster: "
+            "no trial could ever start"
+        )
+
+
+def check_output(output: Path) -> None:
+    """ValueError unless ``output`` is new, empty or already a sweep folder: a sweep writes nowhere else."""
+    if not output.exists():
+        return
+    if not output.is_dir():
+        raise ValueError(f"output: {str(output)!r} is a file, not a folder")
+    if (output / SWEEP_FILE).is_file():
+        read_index(output)  # a sweep.json this version reads
+        return
+    if any(entry.name != LOCK_FILE for entry in output.iterdir()):  # (a lock alone: a sweep killed at its start)
+        raise ValueError(
+            f"output: {str(output)!r} exists and is not a sweep folder (no {SWEEP_FILE}); a sweep writes only "
+            "into a new folder, an empty one or its own"
+        )
+
+
+@contextlib.contextmanager
+def sweep_lock(output: Path):
+    """The sweep folder's lock (``.sweep.lock``), held by the driver for the whole sweep."""
+    from filelock import FileLock, Timeout
+
+    output.mkdir(parents=True, exist_ok=True)
+    lock = FileLock(output / LOCK_FILE, timeout=0)
+    try:
+        lock.acquire()
+    except Timeout:
+        raise ValueError(
+            f"sweep folder {str(output)!r} is in use by another agents.sweep; wait for it to finish or stop it "
+            "(Ctrl-C), then run the sweep again"
+        ) from None
+    try:
+        yield
+    finally:
+        lock.release()
 
 
 def run_sweep(
@@ -524,12 +606,32 @@ def run_sweep(
     """Run every trial not yet finished; returns the index (also in ``<output>/sweep.json``)."""
     if not isinstance(sweep, Sweep):
         sweep = load_sweep(sweep, output)
-    states = {trial.name: trial_state(trial, sweep.resolved[trial.config]) for trial in sweep.trials}
+    # every check first: a refusal leaves the sweep folder as it was (or absent)
     address = address or os.environ.get("RAY_ADDRESS") or None
     if address:
-        check_reachable(address)  # before the sweep folder changes
-    for name, config in sweep.resolved.items():
-        rf.atomic_write(sweep.output / CONFIGS_DIR / f"{name}.yaml", dump_config(config))
+        check_address(address)
+    check_output(sweep.output)
+    states = {trial.name: trial_state(trial, sweep.resolved[trial.config]) for trial in sweep.trials}
+    todo = [trial for trial in sweep.trials if states[trial.name] != "done"]
+    started = False
+    if todo:
+        import ray
+
+        started = _init_ray(address)
+    try:
+        if todo:
+            check_resources(sweep, float(ray.cluster_resources().get("CPU", 0.0)))
+        with sweep_lock(sweep.output):
+            # under the lock: what another sweep may have done since the checks
+            states = {trial.name: trial_state(trial, sweep.resolved[trial.config]) for trial in sweep.trials}
+            return _run_locked(sweep, address, states, verbose)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _run_locked(sweep: Sweep, address: str | None, states: Mapping[str, str], verbose: int) -> SweepResult:
+    """The sweep, its folder locked and Ray started: sweep.json first (the folder is a sweep folder), configs, trials."""
     index = SweepIndex(sweep, address)
     todo = []
     for trial in sweep.trials:
@@ -538,14 +640,14 @@ def run_sweep(
         else:
             todo.append(trial)
     index.write()
+    for name, config in sweep.resolved.items():
+        rf.atomic_write(sweep.output / CONFIGS_DIR / f"{name}.yaml", dump_config(config))
     if not todo:
         print(f"[sweep] {sweep.output}: all {len(sweep.trials)} trials are finished", flush=True)
         return SweepResult(sweep.output, index.data)
 
-    import ray
     from ray import tune
 
-    started = _init_ray(address)
     interrupted = False
     try:
         by_id: dict[str, str] = {}
@@ -626,8 +728,6 @@ def run_sweep(
             with contextlib.suppress(ValueError):  # no run folder: the trial failed before creating it
                 entry["metrics"] = {**(entry.get("metrics") or {}), **run_metrics(trial.run_dir)}
         index.write()
-        if started:
-            ray.shutdown()
     return SweepResult(sweep.output, index.data, interrupted)
 
 
@@ -659,7 +759,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--address",
         default=None,
-        help="Ray cluster to run on (e.g. auto or 10.0.0.1:6379; default RAY_ADDRESS, else an embedded local Ray)",
+        help="Ray cluster to run on (e.g. auto or 10.0.0.1:6379; default RAY_ADDRESS, else a private local Ray, never a cluster already running here)",
     )
     parser.add_argument("--output", type=output_dir, default=None, help="sweep folder (default: the file's output)")
     return parser
@@ -678,10 +778,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         result = run_sweep(sweep, address=args.address)
     except ValueError as error:  # sweep file, base config, a run folder of another config
         return fail(parser.prog, str(error))
+    except ConnectionError as error:  # a Ray cluster that went away (an OSError: before the OSError branch)
+        return fail(parser.prog, f"cannot connect to the Ray cluster: {error}")
     except OSError as error:  # the sweep folder cannot be written
         return fail(parser.prog, f"{error.filename or ''}: {error.strerror or error}")
-    except ConnectionError as error:  # no Ray cluster at --address
-        return fail(parser.prog, f"cannot connect to the Ray cluster: {error}")
     print(format_index(result.index), flush=True)
     print(f"[sweep] wrote {result.output / SWEEP_FILE}", flush=True)
     if result.interrupted:

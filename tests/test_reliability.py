@@ -6,6 +6,8 @@ One test (or a parametrized family) per item of the issue; each names the item i
 from __future__ import annotations
 
 import json
+import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -159,3 +161,142 @@ def test_sweep_metrics_read_eval_json_bounded(evaluated_run, tmp_path):
     sparse(run_dir / rf.EVAL_FILE, 3 << 30)
     with pytest.raises(ValueError, match="eval.json"):
         run_metrics(run_dir)
+
+
+# ------------------------------------------------------------------ sweeps: refused in seconds, before writing
+def write_sweep(folder: Path, **changes) -> Path:
+    import yaml
+
+    from tests.test_sweep import write_sweep as write_test_sweep
+
+    path = write_test_sweep(folder)
+    raw = {**yaml.safe_load(path.read_text()), **changes}
+    path.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return path
+
+
+def sweep_cli(argv, capsys) -> tuple[int, str, float]:
+    import time
+
+    from agents.sweep import main as sweep_main
+
+    start = time.perf_counter()
+    code = cli_exit(sweep_main, argv)
+    return code, one_line_error(capsys), time.perf_counter() - start
+
+
+def test_a_sweep_writes_only_into_a_new_folder_or_its_own(tmp_path, capsys):
+    """Medium 2: `output: .` with a config named like the base rewrote configs/ppo_residual_hover.yaml."""
+    target = tmp_path / "project"
+    (target / "configs").mkdir(parents=True)
+    keep = target / "configs" / "base.yaml"
+    keep.write_text("# a file of the project\n")
+    path = write_sweep(tmp_path, output=str(target))
+    code, error, _ = sweep_cli([str(path)], capsys)
+    assert code == 2 and "is not a sweep folder" in error
+    assert keep.read_text() == "# a file of the project\n" and sorted(target.rglob("*")) == [target / "configs", keep]
+
+
+def test_no_address_starts_a_private_local_ray(monkeypatch):
+    """Medium 3: ray.init(address=None) joins the cluster `ray start` left on the machine."""
+    import ray
+
+    from agents import sweep as sw
+
+    calls = []
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    monkeypatch.setattr(ray, "is_initialized", lambda: False)
+    monkeypatch.setattr(ray, "init", lambda **kwargs: calls.append(kwargs))
+    assert sw._init_ray(None) is True
+    assert calls[0]["address"] == "local"
+
+
+@pytest.mark.parametrize(
+    "address, match",
+    [
+        ("127.0.0.1:-5", "is not auto, host:port"),  # hung > 150 s
+        ("localhost", "is not auto, host:port"),  # 9 s
+        ("127.0.0.1:70000", "is not auto, host:port"),
+        ("ray://127.0.0.1:1", "no Ray head node answers"),  # 40 s
+        ("silent", "not as a Ray head node|no Ray head node answers"),  # an open port that is not Ray: 33 s
+        ("http", "not as a Ray head node"),
+    ],
+)
+def test_a_bad_address_is_refused_in_seconds_before_writing(tmp_path, capsys, address, match):
+    import socket
+    import threading
+
+    server = socket.create_server(("127.0.0.1", 0))
+    port, http = server.getsockname()[1], address == "http"
+
+    def answer() -> None:  # "silent" accepts and says nothing; "http" answers as an HTTP/1.1 server
+        connection, _ = server.accept()
+        if http:
+            connection.recv(1024)
+            connection.sendall(b"HTTP/1.1 400 Bad Request\r\nContent-Length: 0\r\n\r\n")
+        threading.Event().wait(5)
+        connection.close()
+
+    threading.Thread(target=answer, daemon=True).start()
+    path = write_sweep(tmp_path)
+    if address in ("silent", "http"):
+        address = f"127.0.0.1:{port}"
+    code, error, seconds = sweep_cli([str(path), "--address", address], capsys)
+    server.close()
+    assert code == 2 and seconds < 10
+    assert re.search(match, error) and not error.startswith(": ")
+    assert not (tmp_path / "sweep").exists()
+
+
+def test_a_grpc_server_passes_the_address_check():
+    grpc = pytest.importorskip("grpc")
+    from concurrent import futures
+
+    from agents.sweep import check_address
+
+    server = grpc.server(futures.ThreadPoolExecutor(max_workers=1))
+    port = server.add_insecure_port("127.0.0.1:0")
+    server.start()
+    try:
+        check_address(f"127.0.0.1:{port}")
+        check_address(f"ray://127.0.0.1:{port}")
+    finally:
+        server.stop(0)
+
+
+def test_auto_without_a_cluster_is_one_line_naming_ray(tmp_path, capsys, monkeypatch):
+    """Minor: the ConnectionError branch was dead (ConnectionError is an OSError): the line began with ': '."""
+    import ray
+
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    monkeypatch.setattr(ray, "init", lambda **kwargs: (_ for _ in ()).throw(ConnectionError("no Ray instance")))
+    code, error, _ = sweep_cli([str(write_sweep(tmp_path)), "--address", "auto"], capsys)
+    assert code == 2 and "cannot connect to the Ray cluster" in error and "no Ray instance" in error
+    assert "error: :" not in error
+    assert not (tmp_path / "sweep").exists()
+
+
+def test_cpus_per_trial_finer_than_ray_counts_is_refused(tmp_path):
+    from agents import sweep as sw
+
+    with pytest.raises(ValueError, match=r"cpus_per_trial: 1e-05 is not a multiple of 0.0001"):
+        sw.load_sweep(write_sweep(tmp_path, cpus_per_trial=1.0e-5))
+    assert sw.load_sweep(write_sweep(tmp_path, cpus_per_trial=0.25)).cpus_per_trial == 0.25
+
+
+def test_a_trial_larger_than_the_cluster_and_a_locked_sweep_are_refused_before_writing(tmp_path, capsys):
+    """Medium 4: `cpus_per_trial: 4` on 2 cores stayed PENDING forever; minor: two sweeps of one folder at once."""
+    from filelock import FileLock
+
+    from agents import sweep as sw
+
+    path = write_sweep(tmp_path, cpus_per_trial=float((os.cpu_count() or 1) + 1))
+    code, error, seconds = sweep_cli([str(path)], capsys)
+    assert code == 2 and "is more than the" in error and "CPUs of the Ray cluster" in error and seconds < 30
+    assert not (tmp_path / "sweep").exists()
+    path = write_sweep(tmp_path)
+    (tmp_path / "sweep").mkdir()
+    with FileLock(tmp_path / "sweep" / sw.LOCK_FILE, timeout=0):  # another agents.sweep runs the folder
+        code, error, seconds = sweep_cli([str(path)], capsys)
+    assert code == 2 and "is in use by another agents.sweep" in error
+    assert [p.name for p in (tmp_path / "sweep").iterdir()] == [sw.LOCK_FILE]

@@ -153,7 +153,8 @@ def test_sweep_failure_resume_and_evaluation(tmp_path):
     path = write_sweep(tmp_path)
     sweep = sw.load_sweep(path)
     blocked = next(t for t in sweep.trials if t.name == "lr1e-3/seed_1")
-    blocked.run_dir.parent.mkdir(parents=True)
+    sw.SweepIndex(sweep, None).write()  # a sweep folder (a sweep writes into no other) ...
+    blocked.run_dir.parent.mkdir(parents=True)  # ... with a file in one trial's way
     blocked.run_dir.write_text("not a run folder")  # train() refuses: the trial raises
 
     # 1. 2 configs x 2 seeds on the embedded Ray: one trial raises, the three others finish
