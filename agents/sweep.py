@@ -95,6 +95,9 @@ SECTIONS = ("env_overrides", "normalize", "eval", "comparison", "policy_kwargs",
 SWEEP_KEYS = ("seed", "total_timesteps")  # set per trial by the sweep, not by a config
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.=+-]{0,99}")
 MAX_TRIALS = 10_000  # a grid larger than this is a typo, not a sweep
+# each config is checked as a training config and against its env's schema (~1 ms): 1000 configs
+# validate in about a second, and no study needs more
+MAX_CONFIGS = 1000
 EXIT_INTERRUPTED = 130  # 128 + SIGINT, as train.py
 MAX_ERROR_CHARS = 2000  # of an error message in sweep.json: its gist, not a whole trace
 # trial statuses in sweep.json
@@ -206,6 +209,8 @@ def apply_overrides(base: Mapping[str, Any], overrides: Mapping[str, Any], where
 def _configs(key: str, value: Any) -> dict[str, dict[str, Any]]:
     if not isinstance(value, Mapping) or not value:
         raise ValueError(f"{key}: expected a mapping of config names to overrides, got {quote(value)}")
+    if len(value) > MAX_CONFIGS:
+        raise ValueError(f"{key}: {len(value)} configs, more than the {MAX_CONFIGS} a sweep may have")
     configs = {}
     for name, overrides in value.items():
         name = _name(f"{key}.{name}", name)
@@ -234,8 +239,8 @@ def _grid(key: str, value: Any) -> dict[str, dict[str, Any]]:
     count = 1
     for axis in axes:
         count *= len(axis)
-    if count > MAX_TRIALS:
-        raise ValueError(f"{key}: {count} combinations, more than the {MAX_TRIALS} a sweep may have")
+    if count > MAX_CONFIGS:
+        raise ValueError(f"{key}: {count} combinations, more than the {MAX_CONFIGS} configs a sweep may have")
     configs: dict[str, dict[str, Any]] = {}
     for combination in itertools.product(*axes):
         name = "_".join(f"{k.split('.')[-1]}={_value_text(v)}" for k, v in combination)[:100]

@@ -17,7 +17,9 @@ Every message quotes a value through :func:`quote`, which keeps a short prefix o
 
 from __future__ import annotations
 
+import copy
 import difflib
+import functools
 import json
 import reprlib
 from collections.abc import Callable, Iterable, Mapping
@@ -44,6 +46,8 @@ MAX_YAML_BYTES = 1 << 20
 # Configs nest 3 levels deep; the composer recurses per level, so a bound keeps a file of
 # "[[[[..." from reaching Python's recursion limit.
 MAX_YAML_DEPTH = 32
+# Parsed YAML files kept by load_yaml (the project has a few dozen; each at most MAX_YAML_BYTES of text).
+YAML_CACHE_FILES = 64
 # Characters of a value quoted in an error message (the rest is elided with "...").
 QUOTE_CHARS = 80
 
@@ -135,10 +139,28 @@ def read_json(path: str | Path, what: str = "JSON file", limit: int = MAX_YAML_B
         raise ValueError(f"{what} {str(path)!r} is nested too deeply to be read") from None
 
 
+@functools.lru_cache(maxsize=YAML_CACHE_FILES)
+def _parse_file(path: str, version: tuple[int, int, int, int]) -> Any:
+    """The parsed content of ``path`` as of ``version`` (its inode, size and times): each file is parsed once."""
+    return parse_yaml(read_text(path), f"config file {path!r}")
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
-    """A YAML file holding a mapping (empty file: ``{}``); ValueError naming the file otherwise."""
+    """A YAML file holding a mapping (empty file: ``{}``); ValueError naming the file otherwise.
+
+    The parsed file is cached (keyed by its inode, size and modification times, so an edit is
+    read again) and each call gets its own copy: a sweep validating thousands of configs reads
+    the env and controller files once, not once per config.
+    """
     path = Path(path)
-    data = parse_yaml(read_text(path), f"config file {str(path)!r}")
+    try:
+        info = path.stat()
+    except OSError:
+        info = None
+    if info is None or not path.is_file():
+        read_text(path)  # the message of a missing path or of a folder
+    version = (info.st_ino, info.st_size, info.st_mtime_ns, info.st_ctime_ns)
+    data = copy.deepcopy(_parse_file(str(path), version))
     if data is None:
         return {}
     if not isinstance(data, dict):

@@ -170,7 +170,7 @@ def write_sweep(folder: Path, **changes) -> Path:
     from tests.test_sweep import write_sweep as write_test_sweep
 
     path = write_test_sweep(folder)
-    raw = {**yaml.safe_load(path.read_text()), **changes}
+    raw = {key: value for key, value in {**yaml.safe_load(path.read_text()), **changes}.items() if value is not None}
     path.write_text(yaml.safe_dump(raw, sort_keys=False))
     return path
 
@@ -300,3 +300,37 @@ def test_a_trial_larger_than_the_cluster_and_a_locked_sweep_are_refused_before_w
         code, error, seconds = sweep_cli([str(path)], capsys)
     assert code == 2 and "is in use by another agents.sweep" in error
     assert [p.name for p in (tmp_path / "sweep").iterdir()] == [sw.LOCK_FILE]
+
+
+# ------------------------------------------------------------------ medium 5: validation in seconds
+def test_a_sweep_the_limits_accept_validates_in_seconds(tmp_path):
+    """A 100 x 100 grid (10,000 configs) re-parsed the env YAMLs per config: about 30 min."""
+    import time
+
+    from agents import sweep as sw
+
+    grid = {"learning_rate": [1.0e-4 * (i + 1) for i in range(100)],
+            "env_overrides.episode_duration": [1.0 + 0.01 * i for i in range(100)]}
+    start = time.perf_counter()
+    with pytest.raises(ValueError, match=r"grid: 10000 combinations, more than the 1000 configs"):
+        sw.load_sweep(write_sweep(tmp_path, configs=None, grid=grid))
+    grid = {key: values[: int(np.sqrt(sw.MAX_CONFIGS))] for key, values in grid.items()}
+    grid["n_epochs"] = [1, 2][: sw.MAX_CONFIGS // len(grid["learning_rate"]) ** 2 or 1]
+    sweep = sw.load_sweep(write_sweep(tmp_path, configs=None, grid=grid, seeds=[0]))
+    assert len(sweep.configs) >= 0.9 * sw.MAX_CONFIGS  # about the largest sweep the limits accept
+    assert time.perf_counter() - start < 10
+    configs = {f"c{i}": {} for i in range(sw.MAX_CONFIGS + 1)}
+    with pytest.raises(ValueError, match="1001 configs, more than the 1000"):
+        sw.load_sweep(write_sweep(tmp_path, configs=configs))
+
+
+def test_load_yaml_reads_an_edited_file_again(tmp_path):
+    from odquad_gym.config import load_yaml
+
+    path = tmp_path / "a.yaml"
+    path.write_text("a: 1\n")
+    first = load_yaml(path)
+    first["a"] = 2  # each call gets its own copy
+    assert load_yaml(path) == {"a": 1}
+    path.write_text("a: 3\nb: 4\n")
+    assert load_yaml(path) == {"a": 3, "b": 4}
