@@ -60,6 +60,10 @@ MAX_EPISODE_STEPS = 2**31 - 1
 # The first checkpoint of a session is at its first rollout's end; later ones every
 # checkpoint_freq steps and every checkpoint_minutes of wall-clock time (a week at most).
 MAX_CHECKPOINT_MINUTES = 7 * 24 * 60.0
+# policy.pt: the weights and Adam's two moments of each, float32
+POLICY_FILE_BYTES_PER_PARAMETER = 12
+OBSERVATION_SIZE_BOUND = 128  # the envs' observations have 44 values
+ACTION_SIZE = 6  # both action modes
 ENV_PREFIX = "ODQuad-"  # a training config trains on this project's envs only (run.json, evaluate)
 
 
@@ -223,6 +227,36 @@ def check_section(
     return {key: schema[key](f"{prefix}{key}", data[key]) for key in schema if key in data}
 
 
+def policy_parameters(net_arch: list[int] | Mapping[str, list[int]], observation_size: int, action_size: int) -> int:
+    """The parameters of SB3's MlpPolicy of ``net_arch`` (separate actor and critic, log_std)."""
+    pi, vf = (net_arch["pi"], net_arch["vf"]) if isinstance(net_arch, Mapping) else (net_arch, net_arch)
+
+    def chain(sizes: list[int], out: int) -> int:
+        widths = [observation_size, *sizes, out]
+        return sum((a + 1) * b for a, b in zip(widths[:-1], widths[1:]))
+
+    return chain(pi, action_size) + chain(vf, 1) + action_size
+
+
+def check_policy_size(config: Mapping[str, Any], where: str) -> None:
+    """ValueError if the policy's ``policy.pt`` would be larger than resume and evaluate read (1 GiB).
+
+    policy.pt holds every parameter and Adam's two moments of it, float32: 12 bytes a
+    parameter. The env's observation is taken as :data:`OBSERVATION_SIZE_BOUND` values
+    (the envs have 44), so the bound holds without building the env.
+    """
+    from agents.run_folder import MAX_ARTIFACT_BYTES
+
+    parameters = policy_parameters(config["policy_kwargs"]["net_arch"], OBSERVATION_SIZE_BOUND, ACTION_SIZE)
+    size = POLICY_FILE_BYTES_PER_PARAMETER * parameters
+    if size > MAX_ARTIFACT_BYTES:
+        raise ValueError(
+            f"{where}: policy_kwargs.net_arch: {quote(config['policy_kwargs']['net_arch'])} has {parameters} "
+            f"parameters: its policy.pt would be ~{size / 2**30:.2f} GiB, more than the "
+            f"{MAX_ARTIFACT_BYTES / 2**30:g} GiB that --resume and evaluate read; use fewer or narrower layers"
+        )
+
+
 def validate_config(raw: Mapping[str, Any], where: str = "config") -> dict[str, Any]:
     """The checked config (plain YAML types); ValueError naming the first bad key."""
     if not isinstance(raw, Mapping):
@@ -234,6 +268,7 @@ def validate_config(raw: Mapping[str, Any], where: str = "config") -> dict[str, 
     buffer = config["n_steps"] * config["n_envs"]
     if buffer < 2:
         raise ValueError(f"{where}: n_steps: n_steps x n_envs = {buffer} must be > 1")
+    check_policy_size(config, where)
     if config["batch_size"] > buffer:
         raise ValueError(
             f"{where}: batch_size: {config['batch_size']} is larger than the rollout (n_steps x n_envs = {buffer})"

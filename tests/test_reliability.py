@@ -334,3 +334,23 @@ def test_load_yaml_reads_an_edited_file_again(tmp_path):
     assert load_yaml(path) == {"a": 1}
     path.write_text("a: 3\nb: 4\n")
     assert load_yaml(path) == {"a": 3, "b": 4}
+
+
+# ------------------------------------------------------------------ medium 7: what the trainer writes is loadable
+def test_a_policy_too_large_to_read_back_is_refused_before_training(tmp_path, capsys):
+    import yaml
+    from stable_baselines3 import PPO
+
+    from agents.config import OBSERVATION_SIZE_BOUND, load_config, policy_parameters
+
+    kwargs = yaml.safe_load((ROOT / "configs" / "ppo_residual_hover.yaml").read_text())["policy_kwargs"]
+    config = write_config(tmp_path, "huge", policy_kwargs={**kwargs, "net_arch": [4096] * 4})  # 1.2 GB policy.pt
+    assert cli_exit(train_main, ["--config", str(config), "--run-dir", str(tmp_path / "run")]) == 2
+    assert "policy_kwargs.net_arch" in one_line_error(capsys) and not (tmp_path / "run").exists()
+    wide = load_config(write_config(tmp_path, "wide", policy_kwargs={**kwargs, "net_arch": [4096] * 3}))  # 0.8 GB
+    assert wide["policy_kwargs"]["net_arch"] == [4096] * 3
+    # the count is SB3's (a small net built for real), and the bound leaves the envs' 44 observations room
+    arch = {"pi": [8, 5], "vf": [3]}
+    model = PPO("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": arch}, device="cpu")
+    assert sum(p.numel() for p in model.policy.parameters()) == policy_parameters(arch, 3, 1)
+    assert OBSERVATION_SIZE_BOUND >= 44
