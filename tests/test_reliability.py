@@ -354,3 +354,51 @@ def test_a_policy_too_large_to_read_back_is_refused_before_training(tmp_path, ca
     model = PPO("MlpPolicy", "Pendulum-v1", policy_kwargs={"net_arch": arch}, device="cpu")
     assert sum(p.numel() for p in model.policy.parameters()) == policy_parameters(arch, 3, 1)
     assert OBSERVATION_SIZE_BOUND >= 44
+
+
+# ------------------------------------------------------------------ medium 8: resources bounded
+def test_envelope_workers_are_capped_at_the_cpu_count(monkeypatch):
+    from odquad_gym.scenarios import envelope
+
+    pools = []
+
+    class Pool:  # records the pool size; flies the cells here
+        def __init__(self, max_workers):
+            pools.append(max_workers)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+        def map(self, function, *iterables):
+            return map(function, *iterables)
+
+    monkeypatch.setattr(envelope, "ProcessPoolExecutor", Pool)
+    monkeypatch.setattr(envelope, "fly_cell", lambda cell, seeds, overrides: {"cell": cell})
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    cells = envelope.fly_envelope([0.0, 5.0], [0.0], [0], workers=100_000)
+    assert pools == [2] and len(cells) == 4
+
+
+def test_the_gif_writer_streams_frames_to_the_file(tmp_path):
+    from PIL import Image
+
+    from odquad_gym.envs.record import _GifWriter
+
+    path = tmp_path / "a.gif"
+    writer = _GifWriter(path, fps=25.0)
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 255, (48, 64, 3), dtype=np.uint8) for _ in range(6)]
+    sizes = []
+    for frame in frames:
+        writer.append(frame)
+        sizes.append(path.stat().st_size if path.exists() else 0)
+    assert 0 < sizes[0] < sizes[-1]  # on disk as they come (a 43 s episode held ~7 GB before)
+    assert not any(isinstance(v, list) for v in vars(writer).values())
+    writer.close()
+    with Image.open(path) as image:
+        assert image.n_frames == 6 and image.info["duration"] == 40 and image.info["loop"] == 0
+        image.seek(3)
+        assert np.abs(np.asarray(image.convert("RGB"), dtype=int) - frames[3]).mean() < 40

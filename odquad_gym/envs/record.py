@@ -43,18 +43,28 @@ MP4_QUALITY = 7  # imageio-ffmpeg's 0..10 scale: 7 keeps the drone's edges sharp
 
 
 class _GifWriter:
+    """An animated GIF written frame by frame (Pillow's GIF encoder, a palette per frame): nothing is kept."""
+
     def __init__(self, path: Path, fps: float):
-        self.path, self.fps, self.frames = path, fps, []
+        self.path, self.duration_ms = path, round(1000 / fps)
+        self._file = None
 
     def append(self, frame) -> None:
-        from PIL import Image
+        from PIL import GifImagePlugin, Image
 
-        self.frames.append(Image.fromarray(frame))
+        image = Image.fromarray(frame).convert("P", palette=Image.Palette.ADAPTIVE)  # what Image.save does
+        if self._file is None:
+            self._file = open(self.path, "wb")  # noqa: SIM115 - closed by close()
+            header, _ = GifImagePlugin.getheader(image.copy(), info={"loop": 0})
+            self._file.write(b"".join(header))
+        self._file.write(b"".join(GifImagePlugin.getdata(image, duration=self.duration_ms, include_color_table=True)))
+        self._file.flush()
 
     def close(self) -> None:
-        first, *rest = self.frames
-        first.save(self.path, save_all=True, append_images=rest, duration=round(1000 / self.fps), loop=0,
-                   optimize=False)
+        if self._file is not None:
+            self._file.write(b";")  # the GIF trailer
+            self._file.close()
+            self._file = None
 
 
 class _Mp4Writer:

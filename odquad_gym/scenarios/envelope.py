@@ -70,6 +70,7 @@ def fly_cell(cell: tuple[float, float, float], seeds: list[int], overrides: dict
 def fly_envelope(tilts_deg, yaws_deg, seeds: list[int], workers: int, overrides: dict | None = None) -> list[dict]:
     cells = [(float(r), float(p), float(y)) for y, r, p in itertools.product(yaws_deg, tilts_deg, tilts_deg)]
     overrides = overrides or {}
+    workers = min(workers, os.cpu_count() or 1, len(cells))  # more processes than CPUs only compete
     if workers <= 1:
         return [fly_cell(cell, seeds, overrides) for cell in cells]
     with ProcessPoolExecutor(max_workers=workers) as pool:
@@ -154,7 +155,7 @@ def main(argv: list[str] | None = None) -> dict:
                         help="yaw set-points, comma-separated degrees")
     parser.add_argument("--inner-limit", type=float, default=15.0,
                         help="deg: the summary's inner region |roll|, |pitch| <= this")
-    parser.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1, help="worker processes")
+    parser.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1, help="worker processes (at most the CPU count)")
     add_controller_option(parser)
     args = parser.parse_args(argv)
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
