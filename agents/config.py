@@ -30,6 +30,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from odquad_gym.config import (
@@ -60,6 +61,10 @@ MAX_EPISODE_STEPS = 2**31 - 1
 # The first checkpoint of a session is at its first rollout's end; later ones every
 # checkpoint_freq steps and every checkpoint_minutes of wall-clock time (a week at most).
 MAX_CHECKPOINT_MINUTES = 7 * 24 * 60.0
+MAX_LEARNING_RATE = 1.0  # Adam's step size; PPO's are ~1e-4 (1e300 trained NaNs)
+# SB3's rollout buffer: per env step the observation, the action and 6 more float32 (reward, return,
+# episode start, value, log-probability, advantage); bounded like every other allocation of a run
+MAX_ROLLOUT_BYTES = 1 << 30
 # policy.pt: the weights and Adam's two moments of each, float32
 POLICY_FILE_BYTES_PER_PARAMETER = 12
 OBSERVATION_SIZE_BOUND = 128  # the envs' observations have 44 values
@@ -79,9 +84,9 @@ def mapping(schema: Mapping[str, Validator], required: bool = True) -> Validator
     return check
 
 
-def schedule(low: float = 0.0) -> Validator:
+def schedule(low: float = 0.0, high: float = np.inf) -> Validator:
     """A number or {type: constant, value} / {type: linear, initial, final}; returned as that mapping."""
-    positive = number(low, low_open=True)
+    positive = number(low, high, low_open=True)
 
     def check(key: str, value: Any) -> float | dict:
         if not isinstance(value, Mapping):
@@ -90,7 +95,7 @@ def schedule(low: float = 0.0) -> Validator:
         if kind == "constant":
             return check_section(value, {"type": choice("constant"), "value": positive}, key)
         if kind == "linear":
-            return check_section(value, {"type": choice("linear"), "initial": positive, "final": number(0.0)}, key)
+            return check_section(value, {"type": choice("linear"), "initial": positive, "final": number(0.0, high)}, key)
         raise ValueError(f"{key}.type: {quote(kind)} is not one of ['constant', 'linear']")
 
     return check
@@ -176,7 +181,7 @@ SCHEMA: dict[str, Validator] = {
     ),
     # --- PPO (stable_baselines3.PPO keyword arguments)
     "policy": choice(*POLICIES),
-    "learning_rate": schedule(),
+    "learning_rate": schedule(high=MAX_LEARNING_RATE),
     "n_steps": integer(1),
     "batch_size": integer(1),
     "n_epochs": integer(1),
@@ -268,6 +273,12 @@ def validate_config(raw: Mapping[str, Any], where: str = "config") -> dict[str, 
     buffer = config["n_steps"] * config["n_envs"]
     if buffer < 2:
         raise ValueError(f"{where}: n_steps: n_steps x n_envs = {buffer} must be > 1")
+    rollout_bytes = 4 * buffer * (OBSERVATION_SIZE_BOUND + ACTION_SIZE + 6)
+    if rollout_bytes > MAX_ROLLOUT_BYTES:
+        raise ValueError(
+            f"{where}: n_steps: the rollout of n_steps x n_envs = {buffer} steps would take ~{rollout_bytes / 2**30:.1f} "
+            f"GiB, more than {MAX_ROLLOUT_BYTES / 2**30:g} GiB; lower n_steps or n_envs"
+        )
     check_policy_size(config, where)
     if config["batch_size"] > buffer:
         raise ValueError(

@@ -82,6 +82,7 @@ CHECKPOINT_DIR = "checkpoints"
 CHECKPOINT_PATTERN = re.compile(r"ckpt_(\d+)_" + re.escape(POLICY_FILE))
 TENSORBOARD_DIR = "tb"
 LOCK_FILE = ".lock"
+TEMPORARY_PATTERN = re.compile(r"\..+\.[A-Za-z0-9_]{8}\.tmp")  # atomic_write's mkstemp names: .<name>.<random>.tmp
 MANIFEST_FORMAT = 1
 ARTIFACT_FORMAT = 1
 # torch stores tensors uncompressed, so the file size bounds what loading allocates; a
@@ -137,6 +138,24 @@ def atomic_write(path: str | os.PathLike, data: bytes | str) -> Path:
             pass
         raise
     return path
+
+
+def remove_temporary_files(folder: str | os.PathLike) -> list[str]:
+    """Remove what :func:`atomic_write`s cut short (``kill -9``) left in ``folder`` and its ``checkpoints/``.
+
+    Only for the lock's holder: another process's write in progress would lose its file.
+    Returns the names removed.
+    """
+    folder = Path(folder)
+    removed = []
+    for directory in (folder, folder / CHECKPOINT_DIR):
+        if not directory.is_dir() or directory.is_symlink():
+            continue
+        for entry in directory.iterdir():
+            if TEMPORARY_PATTERN.fullmatch(entry.name) and entry.is_file() and not entry.is_symlink():
+                entry.unlink()
+                removed.append(str(entry.relative_to(folder)))
+    return sorted(removed)
 
 
 def atomic_write_json(path: str | os.PathLike, value: Any) -> Path:
@@ -344,7 +363,37 @@ def read_policy_state(path: Path, where: str) -> dict[str, Any]:
         raise RunFolderError(f"{where}: {path.name}: num_timesteps {state['num_timesteps']} < 0")
     if not all(isinstance(v, torch.Tensor) for v in state["policy"].values()):
         raise RunFolderError(f"{where}: {path.name}: the policy weights are not all tensors")
+    if not all(bool(torch.isfinite(v).all()) for v in state["policy"].values() if v.is_floating_point()):
+        raise RunFolderError(f"{where}: {path.name}: the policy weights are not all finite (NaN or inf)")
+    _check_optimizer(state["optimizer"], f"{where}: {path.name}")
     return state
+
+
+def _check_optimizer(optimizer: Mapping[str, Any], where: str) -> None:
+    """The shape of a torch optimizer state_dict: ``state`` {int: {name: tensor}}, ``param_groups`` [{...}]."""
+    import torch
+
+    state, groups = optimizer.get("state"), optimizer.get("param_groups")
+    if not isinstance(state, dict) or not isinstance(groups, list) or not all(isinstance(g, dict) for g in groups):
+        raise RunFolderError(f"{where}: the optimizer state is not a torch optimizer's (state, param_groups)")
+    for group in groups:
+        params = group.get("params")
+        if not isinstance(params, list) or not all(type(i) is int for i in params):
+            raise RunFolderError(f"{where}: the optimizer's param_groups are corrupt (params: {quote(params)})")
+        for key, value in group.items():
+            values = value if isinstance(value, (list, tuple)) else [value]
+            if key != "params" and not all(v is None or isinstance(v, (bool, int, float)) for v in values):
+                raise RunFolderError(f"{where}: the optimizer's param_groups are corrupt ({key}: {quote(value)})")
+            if key in ("lr", "eps") and (not isinstance(value, (int, float)) or not np.isfinite(value) or value < 0):
+                raise RunFolderError(f"{where}: the optimizer's param_groups are corrupt ({key}: {quote(value)})")
+    for index, entry in state.items():
+        if type(index) is not int or not isinstance(entry, dict):
+            raise RunFolderError(f"{where}: the optimizer's state is corrupt (entry {quote(index)})")
+        for value in entry.values():
+            if not isinstance(value, (torch.Tensor, int, float)) or (
+                isinstance(value, torch.Tensor) and value.is_floating_point() and not bool(torch.isfinite(value).all())
+            ):
+                raise RunFolderError(f"{where}: the optimizer's state is corrupt (not finite tensors)")
 
 
 def read_stats(path: Path, where: str) -> dict[str, np.ndarray]:
@@ -365,6 +414,11 @@ def read_stats(path: Path, where: str) -> dict[str, np.ndarray]:
     for key, value in stats.items():
         if value.dtype.kind not in "iuf" or not np.all(np.isfinite(value)):
             raise RunFolderError(f"{where}: {path.name}: {key} is not finite numbers")
+    for key in ("obs_count", "ret_count", "num_timesteps", "ret_mean", "ret_var"):
+        if stats[key].ndim != 0:
+            raise RunFolderError(f"{where}: {path.name}: {key} is an array of shape {stats[key].shape}, not a number")
+    if stats["obs_mean"].ndim != 1 or stats["obs_mean"].size == 0 or stats["obs_var"].shape != stats["obs_mean"].shape:
+        raise RunFolderError(f"{where}: {path.name}: obs_mean and obs_var are not one non-empty vector each")
     if np.any(stats["obs_var"] < 0) or np.any(stats["ret_var"] < 0) or stats["obs_count"] < 0:
         raise RunFolderError(f"{where}: {path.name}: negative variance or count")
     return stats
@@ -685,7 +739,13 @@ def load_run(
                 "(trust_pickle=True) only if you trust where the folder came from"
             )
         raise RunFolderError(f"{where} has no {paths['policy'].name}")
-    state = read_state(folder, prefix, needs_stats)
+    if best:
+        state = read_state(folder, prefix, needs_stats)
+    else:  # the newest complete save: a resume may be writing the latest files now
+        state, skipped = find_state(folder, needs_stats, manifest["num_timesteps"])
+        if state is None:
+            raise RunFolderError(f"{where} has no complete save yet ({'; '.join(skipped)})")
+        warnings += [f"{where}: {note}" for note in skipped]
     from agents.config import load_config
 
     try:

@@ -36,6 +36,7 @@ import contextlib
 import datetime as _dt
 import math
 import os
+import re
 import shlex
 import shutil
 import signal
@@ -239,6 +240,9 @@ class RunFolder:
 
     def begin_session(self, config: Mapping[str, Any], command: str, start_steps: int, notes: Sequence[str]) -> None:
         """config.yaml, command.txt, then the new session in run.json: only once everything is loaded."""
+        removed = rf.remove_temporary_files(self.path)  # what saves cut short by a kill -9 left
+        if removed:
+            notes = [*notes, f"removed the temporary files of saves cut short: {removed}"]
         sessions = self.manifest["sessions"]
         if sessions and sessions[-1].get("status") == "running":
             # its process is gone (we hold the lock): killed before it could record its end
@@ -290,7 +294,9 @@ def _is_number(value: Any) -> bool:
 
 
 def default_run_dir(config_path: Path) -> Path:
-    return timestamped(config_path.stem)  # <output root>/<config>-<timestamp>, absolute
+    """``<output root>/<config>-<timestamp>``, absolute; the name never hidden (``..yaml``) nor a path."""
+    name = re.sub(r"[^A-Za-z0-9_.=+-]+", "_", config_path.stem).lstrip(".") or "run"
+    return timestamped(name)
 
 
 def _new_manifest(config: Mapping[str, Any], config_name: str, signature: dict, total: int) -> dict[str, Any]:
@@ -588,6 +594,28 @@ def _run(prepared: Prepared, command: str, progress_bar: bool, handle_signals: b
 
 
 # ------------------------------------------------------------------ CLI
+class _Terminated(KeyboardInterrupt):
+    """SIGINT/SIGTERM outside ``learn()`` (StopFlag's handlers are installed there): unwinds like Ctrl-C,
+    so the setup's cleanup runs (a staging folder removed, a temporary file unlinked)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    def handle(signum, frame):
+        raise _Terminated(signum)
+
+    previous = {sig: signal.signal(sig, handle) for sig in StopFlag.SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(
         prog="train.py", description="Train a PPO policy on an ODQuad env from a YAML config (configs/ppo_*.yaml)."
@@ -632,15 +660,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.resume is not None and (args.config is not None or args.run_dir is not None):
         return fail(parser.prog, "--resume DIR continues DIR with its own config.yaml; do not pass --config or --run-dir")
     try:
-        result = train(
-            args.config or DEFAULT_CONFIG,
+        with _terminate_as_interrupt():
+            result = train(
+                args.config or DEFAULT_CONFIG,
             overrides=overrides,
             run_dir=args.run_dir,
             resume=args.resume,
-            progress_bar=not args.no_progress_bar,
-            compare=not args.no_compare,
-            trust_pickle=args.trust_pickle,
+                progress_bar=not args.no_progress_bar,
+                compare=not args.no_compare,
+                trust_pickle=args.trust_pickle,
+            )
+    except _Terminated as stop:  # SIGINT/SIGTERM outside learn() (during it, StopFlag stops and saves)
+        print(
+            f"[train] {signal.Signals(stop.signum).name}: stopped outside training; a run folder keeps its last "
+            "complete save (--resume continues it)",
+            file=sys.stderr,
         )
+        return 128 + stop.signum
     except ValueError as error:  # config, run-folder and env-override errors: a message, no traceback
         return fail(parser.prog, str(error))
     except OSError as error:  # a folder that cannot be written (permissions, disk full, a file in its way)

@@ -95,6 +95,24 @@ class SafeYamlLoader(yaml.SafeLoader):
             self._depth -= 1
 
 
+    def construct_mapping(self, node, deep=False):
+        """A mapping whose keys are distinct: a key written twice is refused (PyYAML keeps the last silently)."""
+        if isinstance(node, yaml.MappingNode):
+            seen = set()
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    duplicate = key in seen
+                    seen.add(key)
+                except TypeError:  # an unhashable key: the base class refuses it
+                    continue
+                if duplicate:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {quote(key)} (each key once)", key_node.start_mark
+                    )
+        return super().construct_mapping(node, deep)
+
+
 def parse_yaml(text: str, where: str) -> Any:
     """YAML ``text`` to Python values with :class:`SafeYamlLoader`; ValueError naming ``where``."""
     if len(text) > MAX_YAML_BYTES:

@@ -28,9 +28,9 @@ def best_steps(run_dir: Path) -> int:
 
 @pytest.fixture(scope="module")
 def evaluated_run(tmp_path_factory):
-    """A 256-step run evaluated at 128 and 256 steps (best_* files saved)."""
+    """A 256-step run evaluated at 128 and 256 steps (best_* files saved), a checkpoint at 128."""
     folder = tmp_path_factory.mktemp("evaluated")
-    config = write_config(folder, total_timesteps=256, eval=EVAL_EVERY_ROLLOUT)
+    config = write_config(folder, total_timesteps=256, eval=EVAL_EVERY_ROLLOUT, checkpoint_minutes=5.0)
     return quiet_train(config, run_dir=folder / "run").run_dir
 
 
@@ -402,3 +402,153 @@ def test_the_gif_writer_streams_frames_to_the_file(tmp_path):
         assert image.n_frames == 6 and image.info["duration"] == 40 and image.info["loop"] == 0
         image.seek(3)
         assert np.abs(np.asarray(image.convert("RGB"), dtype=int) - frames[3]).mean() < 40
+
+
+# ------------------------------------------------------------------ minors: crafted run-folder files, one line naming them
+def copy_of(run: Path, target: Path) -> Path:
+    import shutil
+
+    return Path(shutil.copytree(run, target))
+
+
+def rewrite_stats(path: Path, **changes) -> None:
+    with np.load(path) as data:
+        arrays = {key: data[key] for key in data.files}
+    arrays.update(changes)
+    np.savez(path, **{k: v for k, v in arrays.items() if v is not None})
+
+
+def rewrite_policy(path: Path, change) -> None:
+    state = torch.load(path, weights_only=True)
+    change(state)
+    torch.save(state, path)
+
+
+def evaluate_error(run_dir: Path, tmp_path: Path, capsys) -> str:
+    from agents.evaluate import main as evaluate_main
+
+    argv = ["--runs", str(run_dir), "--episodes", "1", "--no-plots", "--out", str(tmp_path / "out")]
+    assert cli_exit(evaluate_main, argv) == 2
+    return one_line_error(capsys)
+
+
+def nan_weight(state) -> None:
+    next(iter(state["policy"].values())).view(-1)[0] = float("nan")
+
+
+@pytest.mark.parametrize(
+    "damage, match",
+    [
+        ({"obs_count": np.array([1.0, 2.0])}, "obs_count is an array"),  # a traceback before
+        ({"num_timesteps": np.array([256, 256])}, "num_timesteps is an array"),
+        ({"obs_mean": np.zeros(0), "obs_var": np.zeros(0)}, "obs_mean and obs_var"),
+        ("empty", "vecnormalize.npz is not readable statistics"),
+        ("nan", "policy.pt: the policy weights are not all finite"),
+    ],
+)
+def test_crafted_statistics_and_weights_are_refused_naming_the_file(evaluated_run, tmp_path, capsys, damage, match):
+    run_dir = copy_of(evaluated_run, tmp_path / "run")
+    if damage == "empty":
+        np.savez(run_dir / rf.STATS_FILE)
+    elif damage == "nan":
+        rewrite_policy(run_dir / rf.POLICY_FILE, nan_weight)
+    else:
+        rewrite_stats(run_dir / rf.STATS_FILE, **damage)
+    assert re.search(match, evaluate_error(run_dir, tmp_path, capsys))
+
+
+@pytest.mark.parametrize(
+    "change",
+    [
+        lambda state: state["optimizer"]["param_groups"][0].update(lr="x"),
+        lambda state: state["optimizer"]["param_groups"][0].update(params="x"),
+        lambda state: state["optimizer"].update(state={0: {"step": "x"}}),
+        lambda state: state["optimizer"].update(param_groups={}),
+    ],
+)
+def test_a_crafted_optimizer_state_is_refused_on_resume(evaluated_run, tmp_path, capsys, change):
+    run_dir = copy_of(evaluated_run, tmp_path / "run")
+    for prefix in ["", *rf.checkpoint_prefixes(run_dir)]:
+        rewrite_policy(rf.artifact_paths(run_dir, prefix)["policy"], change)
+    assert cli_exit(train_main, ["--resume", str(run_dir), "--total-timesteps", "384", "--no-compare"]) == 2
+    assert "policy.pt: the optimizer" in one_line_error(capsys)
+    assert manifest(run_dir) == manifest(evaluated_run)
+
+
+def test_evaluate_reads_the_newest_complete_save_while_a_resume_writes(evaluated_run, tmp_path):
+    """A resume killed (or busy) between policy.pt and vecnormalize.npz: evaluate used to fail."""
+    from agents.ppo import make_env
+
+    run_dir = copy_of(evaluated_run, tmp_path / "run")
+    rewrite_stats(run_dir / rf.STATS_FILE, num_timesteps=np.asarray(384))  # the next save half written
+    env = make_env("ODQuad-Hover-v0", "residual")
+    try:
+        loaded, warnings = rf.load_run(run_dir, env, "ODQuad-Hover-v0")
+    finally:
+        env.close()
+    assert loaded.model is not None
+    assert any("skipped the latest files" in w for w in warnings)
+
+
+def test_a_resume_removes_the_temporary_files_of_saves_cut_short(evaluated_run, tmp_path):
+    run_dir = copy_of(evaluated_run, tmp_path / "run")
+    left = [run_dir / ".policy.pt.k3j_9xq2.tmp", run_dir / rf.CHECKPOINT_DIR / ".ckpt_128_policy.pt.abcdefgh.tmp"]
+    for path in left:
+        path.write_bytes(b"half a save")
+    keep = run_dir / ".notes.tmp"  # not a name atomic_write makes
+    keep.write_text("mine")
+    quiet_train(resume=run_dir, overrides={"total_timesteps": 384})
+    assert not any(path.exists() for path in left) and keep.exists()
+    assert "removed the temporary files" in " ".join(manifest(run_dir)["sessions"][-1]["notes"])
+
+
+# ------------------------------------------------------------------ minors: training-config values
+@pytest.mark.parametrize(
+    "changes, match",
+    [
+        ({"learning_rate": 1.0e300}, r"learning_rate: 1e\+300 is outside the allowed range"),
+        ({"learning_rate": {"type": "linear", "initial": 1.0e-3, "final": 1.0e300}}, "learning_rate.final"),
+        ({"n_steps": 100_000_000, "batch_size": 64}, "n_steps: the rollout of"),
+    ],
+)
+def test_values_that_cannot_train_are_refused(tmp_path, changes, match):
+    from agents.config import load_config
+
+    with pytest.raises(ValueError, match=match):
+        load_config(write_config(tmp_path, **changes))
+
+
+def test_duplicate_yaml_keys_are_refused(tmp_path):
+    from agents.config import load_config
+
+    path = write_config(tmp_path)
+    path.write_text(path.read_text() + "learning_rate: 0.001\n")  # silently won before
+    with pytest.raises(ValueError, match="duplicate key 'learning_rate'"):
+        load_config(path)
+
+
+def test_a_config_named_dot_yaml_makes_no_hidden_run_folder():
+    from agents.training import default_run_dir
+
+    for name in ("..yaml", ".hidden.yaml", "a b.yaml"):
+        folder = default_run_dir(Path(name))
+        assert not folder.name.startswith(".") and " " not in folder.name
+
+
+def test_sigterm_before_training_exits_with_a_line_and_leaves_no_temporary_files(tmp_path):
+    import signal
+    import subprocess
+    import time
+
+    from tests.conftest import start_train_process
+
+    config = write_config(tmp_path, total_timesteps=10_000_000)
+    process = start_train_process(["--config", str(config), "--run-dir", str(tmp_path / "run")])
+    deadline = time.monotonic() + 120
+    while not (tmp_path / "run").exists() and time.monotonic() < deadline and process.poll() is None:
+        time.sleep(0.01)
+    process.send_signal(signal.SIGTERM)  # while the envs and the model are built
+    output, _ = process.communicate(timeout=120)
+    assert process.returncode == 128 + signal.SIGTERM, output  # killed silently (-15) before
+    assert "SIGTERM" in output and "Traceback" not in output
+    assert not [p for p in tmp_path.rglob("*") if p.name.endswith((".tmp", ".creating"))]
