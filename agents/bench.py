@@ -26,7 +26,7 @@ PPO_ROWS = (
 )
 
 
-def ppo_steps_per_s(config_path: Path, rollouts: int) -> dict[str, Any]:
+def ppo_steps_per_s(config_path: Path, rollouts: int, config: dict[str, Any] | None = None) -> dict[str, Any]:
     """PPO.learn for ``rollouts`` rollouts of the default config; time split by a callback."""
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -48,7 +48,7 @@ def ppo_steps_per_s(config_path: Path, rollouts: int) -> dict[str, Any]:
     from agents.config import load_config
     from agents.ppo import build_ppo, make_training_env
 
-    config = load_config(config_path)
+    config = config if config is not None else load_config(config_path)
     venv = make_training_env(config, seed=0)
     model = build_ppo(config, venv, seed=0)
     timer = RolloutTimer()
@@ -90,9 +90,17 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.prog = "python -m agents.bench"
     parser.add_argument("--ppo-config", type=input_file, default=DEFAULT_CONFIG)
     args = parser.parse_args(argv)
-    results = bench.measure(args)
+    config = None
     if "ppo" not in args.skip:
-        results.update(ppo_steps_per_s(args.ppo_config, 1 if args.quick else 3))
+        from agents.config import load_config
+
+        try:  # before the benchmark runs: a bad config is one line, not a traceback minutes later
+            config = load_config(args.ppo_config)
+        except ValueError as error:
+            parser.error(f"--ppo-config: {error}")
+    results = bench.measure(args)
+    if config is not None:
+        results.update(ppo_steps_per_s(args.ppo_config, 1 if args.quick else 3, config))
         # time inside env.step per PPO step is 1 / env_steps_per_s: its share of the PPO wall time
         results["ppo_env_fraction"] = results["ppo_steps_per_s"] / results["env_steps_per_s"]
     bench.report(results, args.json, PPO_ROWS)

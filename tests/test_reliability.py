@@ -552,3 +552,26 @@ def test_sigterm_before_training_exits_with_a_line_and_leaves_no_temporary_files
     assert process.returncode == 128 + signal.SIGTERM, output  # killed silently (-15) before
     assert "SIGTERM" in output and "Traceback" not in output
     assert not [p for p in tmp_path.rglob("*") if p.name.endswith((".tmp", ".creating"))]
+
+
+# ------------------------------------------------------------------ minors: CLIs refuse before running
+def test_bench_refuses_a_bad_ppo_config_before_running(capsys):
+    import time
+
+    from agents.bench import main as bench_main
+
+    start = time.perf_counter()
+    assert cli_exit(bench_main, ["--ppo-config", "/etc/passwd"]) == 2  # a traceback after the benchmark before
+    assert "--ppo-config" in one_line_error(capsys) and time.perf_counter() - start < 20
+
+
+def test_report_without_any_metrics_is_refused(tmp_path, capsys):
+    from odquad_gym.scenarios import report
+
+    argv = ["--free", str(tmp_path / "a"), "--grasp", str(tmp_path / "b"), "--grasp-off", str(tmp_path / "c")]
+    assert cli_exit(report.main, argv) == 2  # exit 0 with a table of dashes before
+    assert "no metrics.json" in one_line_error(capsys)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "metrics.json").write_text("[" * 100_000 + "]" * 100_000)
+    assert cli_exit(report.main, argv) == 2
+    assert "nested too deeply" in one_line_error(capsys)

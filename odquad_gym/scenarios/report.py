@@ -9,11 +9,11 @@ median over its noise seeds with the max in brackets.
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
 from odquad_gym import cli
+from odquad_gym.config import read_json
 from odquad_gym.scenarios.grasp_transport import Z_RECOVERY_WINDOW
 
 # (label, metrics key, format, the paper's reported magnitude)
@@ -56,11 +56,12 @@ def table(runs: dict[str, dict | None]) -> str:
 
 
 def load(path: Path) -> dict | None:
+    """A case study's ``metrics.json`` (bounded read), None if the folder has none; ValueError if it is not one."""
     file = path / "metrics.json"
     if not file.is_file():
         return None
-    data = json.loads(file.read_text())
-    if "median" not in data:
+    data = read_json(file, "metrics file")
+    if not isinstance(data, dict) or not isinstance(data.get("median"), dict):
         raise ValueError(f"{str(file)[:80]!r} has no per-seed summary; rerun the case study")
     return data
 
@@ -77,8 +78,11 @@ def main(argv: list[str] | None = None) -> str:
             "grasp + transport": load(args.grasp),
             "grasp, no compensation": load(args.grasp_off),
         }
-    except (ValueError, json.JSONDecodeError) as error:
+    except ValueError as error:  # an unreadable metrics.json
         parser.exit(cli.EXIT_USAGE, f"report: error: {error}\n")
+    if all(metrics is None for metrics in runs.values()):  # a table of dashes only
+        folders = ", ".join(repr(str(path)[:100]) for path in (args.free, args.grasp, args.grasp_off))
+        parser.exit(cli.EXIT_USAGE, f"report: error: no metrics.json in {folders}; run the case studies first\n")
     text = table(runs)
     print(text)
     return text
