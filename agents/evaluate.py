@@ -74,7 +74,7 @@ from agents import run_folder as rf
 from agents.baseline import BaselineAgent
 from agents.config import MAX_EPISODE_STEPS, MAX_SEED
 from odquad_gym.cli import ArgumentParser, fail, float_in, int_in, output_dir
-from odquad_gym.config import as_float, as_int, parse_yaml, quote
+from odquad_gym.config import as_float, as_int, parse_yaml, printable, quote
 from odquad_gym.outputs import timestamped
 
 ANALYTIC = "analytic"
@@ -541,6 +541,7 @@ def compare(
 
 # ------------------------------------------------------------------ output
 def _short(name: str, width: int = AGENT_NAME_WIDTH) -> str:
+    name = printable(name)  # a run folder's name reaches the terminal: no newline or ANSI escape of it
     if len(name) <= width:
         return name
     head = (width - 1) // 2

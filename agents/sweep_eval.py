@@ -40,7 +40,7 @@ from agents import run_folder as rf
 from agents import statistics as st
 from agents.sweep import CONFIGS_DIR, FINISHED, read_index
 from odquad_gym.cli import ArgumentParser, fail
-from odquad_gym.config import quote, read_json
+from odquad_gym.config import markdown_cell, printable, quote, read_json
 
 OUTPUT_FILE = "sweep_evaluation.json"
 PLOT_FILE = "sweep_evaluation.png"
@@ -104,11 +104,15 @@ def aggregate_config(
 
 
 def _cell(estimate: Mapping[str, float] | None, decimals: int, unit: str = "") -> str:
-    if estimate is None:
-        return "-"
+    if estimate is None or not all(_finite(estimate[k]) for k in ("value", "ci_low", "ci_high")):
+        return "-"  # no estimate, or NaN (a JSON file may hold NaN): never "nan" in a table
     value, low, high = estimate["value"], estimate["ci_low"], estimate["ci_high"]
     sign = "+" if unit == "%" else ""
     return f"{value:{sign}.{decimals}f} [{low:{sign}.{decimals}f}, {high:{sign}.{decimals}f}]{' ' + unit if unit else ''}"
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and bool(np.isfinite(value))
 
 
 def format_sweep_table(result: Mapping[str, Any]) -> str:
@@ -120,7 +124,7 @@ def format_sweep_table(result: Mapping[str, Any]) -> str:
     for name, row in result["configs"].items():
         rows.append(
             [
-                name,
+                printable(name),
                 str(row["seeds"]),
                 str(row["episodes"]),
                 _cell(row["success"], 0),
@@ -136,7 +140,7 @@ def format_sweep_table(result: Mapping[str, Any]) -> str:
     lines = ["  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
     title = (
-        f"sweep {result['sweep']}: {result['episodes']} held-out episodes per seed (seeds {result['seed']}.."
+        f"sweep {printable(result['sweep'])}: {result['episodes']} held-out episodes per seed (seeds {result['seed']}.."
         f"{result['seed'] + result['episodes'] - 1}); value [95 % stratified-bootstrap CI over training seeds]"
     )
     return "\n".join([title, *lines])
@@ -153,13 +157,14 @@ def markdown_rows(label: str, result: Mapping[str, Any]) -> list[str]:
     """One README table row per config of one ``sweep_evaluation.json`` content, every number from it."""
 
     def cell(estimate: Mapping[str, float] | None, decimals: int, unit: str = "") -> str:
-        return "–" if estimate is None else _cell(estimate, decimals, unit).replace("-", "−")
+        text = _cell(estimate, decimals, unit)
+        return "–" if text == "-" else text.replace("-", "−")
 
     def plain(value: float | None, decimals: int) -> str:
-        return "–" if value is None else f"{value:.{decimals}f}"
+        return f"{value:.{decimals}f}" if _finite(value) else "–"
 
     return [
-        f"| {label} / {name} | {row['seeds']} × {row['episodes']} "
+        f"| {markdown_cell(label)} / {markdown_cell(name)} | {markdown_cell(row['seeds'])} × {markdown_cell(row['episodes'])} "
         f"| {cell(row['success'], 0)} ({plain(row.get('analytic_success'), 0)}) "
         f"| {cell(row.get('success_iqm'), 0)} "
         f"| {cell(row['pos_rms_mm'], 2)} ({plain(row['analytic_pos_rms_mm'], 2)}) "

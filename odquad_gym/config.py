@@ -21,6 +21,7 @@ import copy
 import difflib
 import functools
 import json
+import re
 import reprlib
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -66,6 +67,19 @@ def quote(value: Any) -> str:
         value = value.ravel()[: _REPR.maxlist + 1].tolist() if value.size > _REPR.maxlist else value.tolist()
     text = _REPR.repr(value)
     return text if len(text) <= QUOTE_CHARS else text[: QUOTE_CHARS - 3] + "..."
+
+
+_CONTROL_CHARACTERS = re.compile(r"[\x00-\x1f\x7f-\x9f]")
+
+
+def printable(text: Any) -> str:
+    """``str(text)`` with control characters (newlines, ANSI escapes) as ``?``: safe for a terminal or a table row."""
+    return _CONTROL_CHARACTERS.sub("?", str(text))
+
+
+def markdown_cell(text: Any) -> str:
+    """:func:`printable` text with ``|`` escaped: one cell of a Markdown table row."""
+    return printable(text).replace("|", "\\|")
 
 
 def did_you_mean(word: Any, options: Iterable[str]) -> str:

@@ -575,3 +575,26 @@ def test_report_without_any_metrics_is_refused(tmp_path, capsys):
     (tmp_path / "a" / "metrics.json").write_text("[" * 100_000 + "]" * 100_000)
     assert cli_exit(report.main, argv) == 2
     assert "nested too deeply" in one_line_error(capsys)
+
+
+# ------------------------------------------------------------------ minors: tables and terminals
+def test_tables_show_no_nan_and_no_raw_pipes_newlines_or_escapes():
+    from agents.evaluate import _short
+    from agents.sweep_eval import format_sweep_table, markdown_table
+
+    def estimate(value):
+        return {"value": value, "ci_low": value, "ci_high": value}
+
+    nan = float("nan")
+    row = {"seeds": 1, "episodes": 2, "success": estimate(50.0), "analytic_success": nan, "success_iqm": estimate(nan),
+           "pos_rms_mm": estimate(nan), "analytic_pos_rms_mm": nan, "att_rms_deg": estimate(1.0),
+           "analytic_att_rms_deg": 1.0, "d_pos_rms_pct": None, "d_att_rms_pct": None, "p_improve_pos": None,
+           "p_improve_att": None}
+    name = "a|b\n\x1b[31mred"
+    table = markdown_table({"st|udy": {"configs": {name: row}}})
+    line = table.splitlines()[2]
+    assert "nan" not in table and "\x1b" not in table and "\n| " not in line
+    assert line.startswith(r"| st\|udy / a\|b??[31mred |") and line.count(" | ") == 8
+    text = format_sweep_table({"sweep": "s\x1b", "episodes": 2, "seed": 0, "configs": {name: row}})
+    assert "nan" not in text and "\x1b" not in text and len(text.splitlines()) == 4
+    assert "\n" not in _short("run\nwith\x1b[2J") and "\x1b" not in _short("x\x1b[2J")
