@@ -119,7 +119,7 @@ def test_a_huge_eval_json_is_refused_on_resume_without_reading_it(evaluated_run,
 
 
 @pytest.mark.parametrize("content", ["[1, 2", '{"timesteps": 1}', '[{"timesteps": "x", "mean_return": 1.0}]',
-                                     "[" * 100_000 + "]" * 100_000])
+                                     "[" * 100_000 + "]" * 100_000], ids=["truncated", "object", "string", "nested"])
 def test_a_corrupt_eval_json_is_refused_not_reset(evaluated_run, tmp_path, capsys, content):
     import shutil
 
