@@ -29,7 +29,6 @@ means, the table) and each config's ``comparison.json`` under ``<out>/<config>/`
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -41,9 +40,12 @@ from agents import run_folder as rf
 from agents import statistics as st
 from agents.sweep import CONFIGS_DIR, FINISHED, read_index
 from odquad_gym.cli import ArgumentParser, fail
+from odquad_gym.config import markdown_cell, printable, quote, read_json
 
 OUTPUT_FILE = "sweep_evaluation.json"
 PLOT_FILE = "sweep_evaluation.png"
+# a sweep_evaluation.json holds per config a few numbers per seed and episode: ~10 KB for the studies
+MAX_EVALUATION_BYTES = 64 << 20
 ERROR_METRICS = ("pos_rms_mm", "att_rms_deg")  # lower is better; paired against the controller
 ANALYTIC_AGENT = "analytic"  # agents.evaluate's reference row
 
@@ -102,11 +104,15 @@ def aggregate_config(
 
 
 def _cell(estimate: Mapping[str, float] | None, decimals: int, unit: str = "") -> str:
-    if estimate is None:
-        return "-"
+    if estimate is None or not all(_finite(estimate[k]) for k in ("value", "ci_low", "ci_high")):
+        return "-"  # no estimate, or NaN (a JSON file may hold NaN): never "nan" in a table
     value, low, high = estimate["value"], estimate["ci_low"], estimate["ci_high"]
     sign = "+" if unit == "%" else ""
     return f"{value:{sign}.{decimals}f} [{low:{sign}.{decimals}f}, {high:{sign}.{decimals}f}]{' ' + unit if unit else ''}"
+
+
+def _finite(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and bool(np.isfinite(value))
 
 
 def format_sweep_table(result: Mapping[str, Any]) -> str:
@@ -118,7 +124,7 @@ def format_sweep_table(result: Mapping[str, Any]) -> str:
     for name, row in result["configs"].items():
         rows.append(
             [
-                name,
+                printable(name),
                 str(row["seeds"]),
                 str(row["episodes"]),
                 _cell(row["success"], 0),
@@ -134,7 +140,7 @@ def format_sweep_table(result: Mapping[str, Any]) -> str:
     lines = ["  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths))) for r in rows]
     lines.insert(1, "  ".join("-" * w for w in widths))
     title = (
-        f"sweep {result['sweep']}: {result['episodes']} held-out episodes per seed (seeds {result['seed']}.."
+        f"sweep {printable(result['sweep'])}: {result['episodes']} held-out episodes per seed (seeds {result['seed']}.."
         f"{result['seed'] + result['episodes'] - 1}); value [95 % stratified-bootstrap CI over training seeds]"
     )
     return "\n".join([title, *lines])
@@ -151,13 +157,14 @@ def markdown_rows(label: str, result: Mapping[str, Any]) -> list[str]:
     """One README table row per config of one ``sweep_evaluation.json`` content, every number from it."""
 
     def cell(estimate: Mapping[str, float] | None, decimals: int, unit: str = "") -> str:
-        return "–" if estimate is None else _cell(estimate, decimals, unit).replace("-", "−")
+        text = _cell(estimate, decimals, unit)
+        return "–" if text == "-" else text.replace("-", "−")
 
     def plain(value: float | None, decimals: int) -> str:
-        return "–" if value is None else f"{value:.{decimals}f}"
+        return f"{value:.{decimals}f}" if _finite(value) else "–"
 
     return [
-        f"| {label} / {name} | {row['seeds']} × {row['episodes']} "
+        f"| {markdown_cell(label)} / {markdown_cell(name)} | {markdown_cell(row['seeds'])} × {markdown_cell(row['episodes'])} "
         f"| {cell(row['success'], 0)} ({plain(row.get('analytic_success'), 0)}) "
         f"| {cell(row.get('success_iqm'), 0)} "
         f"| {cell(row['pos_rms_mm'], 2)} ({plain(row['analytic_pos_rms_mm'], 2)}) "
@@ -183,9 +190,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     for name in args.files:  # each file read and formatted once; a bad one is named
         path = Path(name)
         try:
-            rows += markdown_rows(path.parent.name, json.loads(path.read_text()))
-        except (OSError, ValueError, KeyError, TypeError) as error:
-            return fail(parser.prog, f"{name}: not a readable sweep evaluation ({type(error).__name__}: {str(error)[:80]})")
+            content = read_json(path, OUTPUT_FILE, MAX_EVALUATION_BYTES)
+        except ValueError as error:  # missing, not a file, too large, not JSON (the message names the file)
+            return fail(parser.prog, str(error))
+        try:
+            rows += markdown_rows(path.parent.name, content)
+        except (ValueError, KeyError, TypeError) as error:
+            return fail(parser.prog, f"{name}: not a readable sweep evaluation ({type(error).__name__}: {quote(str(error))})")
     print("\n".join([MARKDOWN_HEADER, *rows]))
     return 0
 
@@ -218,16 +229,11 @@ def evaluate_sweep(
     out = Path(out) if out is not None else folder / "evaluation"
     groups: dict[str, list[Path]] = {}
     left_out: dict[str, str] = {}
-    for name, entry in index["trials"].items():
-        if not isinstance(entry, dict) or not isinstance(entry.get("config"), str):
-            raise ValueError(f"sweep folder {str(folder)!r}: sweep.json: trial {name!r} is corrupt")
+    for name, entry in index["trials"].items():  # read_index checked every config name and run_dir
         if entry.get("status") != FINISHED:
             left_out[name] = str(entry.get("status"))
             continue
-        run_dir = folder / str(entry["run_dir"])
-        if folder.resolve() not in run_dir.resolve().parents:
-            raise ValueError(f"sweep folder {str(folder)!r}: trial {name!r}: run_dir {entry['run_dir']!r} is outside it")
-        groups.setdefault(entry["config"], []).append(run_dir)
+        groups.setdefault(entry["config"], []).append(folder / entry["run_dir"])
     if not groups:
         raise ValueError(f"sweep folder {str(folder)!r} has no finished trial to evaluate (statuses: {left_out})")
     result: dict[str, Any] = {

@@ -34,8 +34,9 @@ from __future__ import annotations
 import argparse
 import contextlib
 import datetime as _dt
-import json
+import math
 import os
+import re
 import shlex
 import shutil
 import signal
@@ -59,6 +60,7 @@ from agents.config import (
     validate_config,
 )
 from odquad_gym.cli import ArgumentParser, fail, int_in, output_dir
+from odquad_gym.config import read_text
 from odquad_gym.outputs import timestamped
 
 SECONDS_PER_MINUTE = 60.0
@@ -174,6 +176,7 @@ def _callbacks():
 
         def _on_step(self) -> bool:
             rf.save_artifacts(self.model, self.run.path, rf.BEST_PREFIX)
+            self.run.record_best(self.num_timesteps, self.parent.best_mean_reward)
             return True
 
     class RecordEval(BaseCallback):
@@ -186,11 +189,13 @@ def _callbacks():
             return True
 
     class SeededEval(EvalCallback):
-        """EvalCallback on the same episodes every time: the eval env is reseeded before each evaluation."""
+        """EvalCallback on the same episodes every time (the eval env is reseeded before each evaluation),
+        starting from the run's best return: a resumed session replaces best_* only on a better evaluation."""
 
-        def __init__(self, *args, eval_seed: int, **kwargs) -> None:
+        def __init__(self, *args, eval_seed: int, best_mean_reward: float, **kwargs) -> None:
             super().__init__(*args, **kwargs)
             self.eval_seed = eval_seed
+            self.best_mean_reward = best_mean_reward
 
         def _on_step(self) -> bool:
             if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
@@ -208,12 +213,26 @@ class RunFolder:
         self.path = path
         self.manifest = manifest
         self.lock = lock
-        self.eval_history: list[dict] = []
-        eval_file = path / rf.EVAL_FILE
-        if eval_file.is_file():
-            with contextlib.suppress(ValueError, OSError):
-                history = json.loads(eval_file.read_text())
-                self.eval_history = [e for e in history if isinstance(e, dict)] if isinstance(history, list) else []
+        self.eval_history: list[dict] = rf.read_eval_history(path)  # a corrupt file is refused, not reset
+
+    @property
+    def best_mean_return(self) -> float:
+        """The mean return of ``best_policy.pt`` (what a new evaluation must beat); -inf if there is none.
+
+        run.json's ``best``; for a folder of an older version (no ``best``), the best of eval.json.
+        """
+        if not rf.artifact_paths(self.path, rf.BEST_PREFIX)["policy"].is_file():
+            return -math.inf
+        best = self.manifest.get("best")
+        if isinstance(best, dict) and _is_number(best.get("mean_return")):
+            return float(best["mean_return"])
+        returns = [entry["mean_return"] for entry in self.eval_history if _is_number(entry["mean_return"])]
+        return max(returns, default=-math.inf)
+
+    def record_best(self, timesteps: int, mean_return: float) -> None:
+        """After the best_* files are saved: their evaluation in run.json, what a resume restores."""
+        self.manifest["best"] = {"timesteps": int(timesteps), "mean_return": float(mean_return)}
+        self.write_manifest()
 
     def write_manifest(self) -> None:
         self.manifest["updated"] = _now()
@@ -221,12 +240,16 @@ class RunFolder:
 
     def begin_session(self, config: Mapping[str, Any], command: str, start_steps: int, notes: Sequence[str]) -> None:
         """config.yaml, command.txt, then the new session in run.json: only once everything is loaded."""
+        removed = rf.remove_temporary_files(self.path)  # what saves cut short by a kill -9 left
+        if removed:
+            notes = [*notes, f"removed the temporary files of saves cut short: {removed}"]
         sessions = self.manifest["sessions"]
         if sessions and sessions[-1].get("status") == "running":
             # its process is gone (we hold the lock): killed before it could record its end
             sessions[-1]["status"] = "killed"
+        command_file = self.path / rf.COMMAND_FILE
+        previous = read_text(command_file, rf.COMMAND_FILE, rf.MAX_MANIFEST_BYTES) if command_file.exists() else ""
         rf.atomic_write(self.path / rf.CONFIG_FILE, dump_config(config))
-        previous = (self.path / rf.COMMAND_FILE).read_text() if (self.path / rf.COMMAND_FILE).is_file() else ""
         rf.atomic_write(self.path / rf.COMMAND_FILE, previous + command + "\n")
         session = {"started": _now(), "command": command, "start_timesteps": int(start_steps), "status": "running"}
         if notes:
@@ -266,8 +289,14 @@ class RunFolder:
         rf.atomic_write_json(self.path / rf.EVAL_FILE, self.eval_history)
 
 
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def default_run_dir(config_path: Path) -> Path:
-    return timestamped(config_path.stem)  # <output root>/<config>-<timestamp>, absolute
+    """``<output root>/<config>-<timestamp>``, absolute; the name never hidden (``..yaml``) nor a path."""
+    name = re.sub(r"[^A-Za-z0-9_.=+-]+", "_", config_path.stem).lstrip(".") or "run"
+    return timestamped(name)
 
 
 def _new_manifest(config: Mapping[str, Any], config_name: str, signature: dict, total: int) -> dict[str, Any]:
@@ -510,6 +539,7 @@ def _run(prepared: Prepared, command: str, progress_bar: bool, handle_signals: b
                 SeededEval(
                     eval_env,
                     eval_seed=config["eval"]["seed"],
+                    best_mean_reward=run.best_mean_return,
                     n_eval_episodes=config["eval"]["episodes"],
                     eval_freq=max(config["eval"]["freq"] // config["n_envs"], 1),
                     deterministic=config["eval"]["deterministic"],
@@ -564,6 +594,28 @@ def _run(prepared: Prepared, command: str, progress_bar: bool, handle_signals: b
 
 
 # ------------------------------------------------------------------ CLI
+class _Terminated(KeyboardInterrupt):
+    """SIGINT/SIGTERM outside ``learn()`` (StopFlag's handlers are installed there): unwinds like Ctrl-C,
+    so the setup's cleanup runs (a staging folder removed, a temporary file unlinked)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    def handle(signum, frame):
+        raise _Terminated(signum)
+
+    previous = {sig: signal.signal(sig, handle) for sig in StopFlag.SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(
         prog="train.py", description="Train a PPO policy on an ODQuad env from a YAML config (configs/ppo_*.yaml)."
@@ -608,15 +660,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.resume is not None and (args.config is not None or args.run_dir is not None):
         return fail(parser.prog, "--resume DIR continues DIR with its own config.yaml; do not pass --config or --run-dir")
     try:
-        result = train(
-            args.config or DEFAULT_CONFIG,
+        with _terminate_as_interrupt():
+            result = train(
+                args.config or DEFAULT_CONFIG,
             overrides=overrides,
             run_dir=args.run_dir,
             resume=args.resume,
-            progress_bar=not args.no_progress_bar,
-            compare=not args.no_compare,
-            trust_pickle=args.trust_pickle,
+                progress_bar=not args.no_progress_bar,
+                compare=not args.no_compare,
+                trust_pickle=args.trust_pickle,
+            )
+    except _Terminated as stop:  # SIGINT/SIGTERM outside learn() (during it, StopFlag stops and saves)
+        print(
+            f"[train] {signal.Signals(stop.signum).name}: stopped outside training; a run folder keeps its last "
+            "complete save (--resume continues it)",
+            file=sys.stderr,
         )
+        return 128 + stop.signum
     except ValueError as error:  # config, run-folder and env-override errors: a message, no traceback
         return fail(parser.prog, str(error))
     except OSError as error:  # a folder that cannot be written (permissions, disk full, a file in its way)

@@ -17,7 +17,11 @@ Every message quotes a value through :func:`quote`, which keeps a short prefix o
 
 from __future__ import annotations
 
+import copy
 import difflib
+import functools
+import json
+import re
 import reprlib
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
@@ -43,6 +47,8 @@ MAX_YAML_BYTES = 1 << 20
 # Configs nest 3 levels deep; the composer recurses per level, so a bound keeps a file of
 # "[[[[..." from reaching Python's recursion limit.
 MAX_YAML_DEPTH = 32
+# Parsed YAML files kept by load_yaml (the project has a few dozen; each at most MAX_YAML_BYTES of text).
+YAML_CACHE_FILES = 64
 # Characters of a value quoted in an error message (the rest is elided with "...").
 QUOTE_CHARS = 80
 
@@ -61,6 +67,19 @@ def quote(value: Any) -> str:
         value = value.ravel()[: _REPR.maxlist + 1].tolist() if value.size > _REPR.maxlist else value.tolist()
     text = _REPR.repr(value)
     return text if len(text) <= QUOTE_CHARS else text[: QUOTE_CHARS - 3] + "..."
+
+
+_CONTROL_CHARACTERS = re.compile(r"[\x00-\x1f\x7f-\x9f]")
+
+
+def printable(text: Any) -> str:
+    """``str(text)`` with control characters (newlines, ANSI escapes) as ``?``: safe for a terminal or a table row."""
+    return _CONTROL_CHARACTERS.sub("?", str(text))
+
+
+def markdown_cell(text: Any) -> str:
+    """:func:`printable` text with ``|`` escaped: one cell of a Markdown table row."""
+    return printable(text).replace("|", "\\|")
 
 
 def did_you_mean(word: Any, options: Iterable[str]) -> str:
@@ -88,6 +107,24 @@ class SafeYamlLoader(yaml.SafeLoader):
             return super().compose_node(parent, index)
         finally:
             self._depth -= 1
+
+
+    def construct_mapping(self, node, deep=False):
+        """A mapping whose keys are distinct: a key written twice is refused (PyYAML keeps the last silently)."""
+        if isinstance(node, yaml.MappingNode):
+            seen = set()
+            for key_node, _ in node.value:
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    duplicate = key in seen
+                    seen.add(key)
+                except TypeError:  # an unhashable key: the base class refuses it
+                    continue
+                if duplicate:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"duplicate key {quote(key)} (each key once)", key_node.start_mark
+                    )
+        return super().construct_mapping(node, deep)
 
 
 def parse_yaml(text: str, where: str) -> Any:
@@ -120,10 +157,42 @@ def read_text(path: str | Path, what: str = "config file", limit: int = MAX_YAML
         raise ValueError(f"{what} {str(path)!r} is not UTF-8 text") from None
 
 
+def read_json(path: str | Path, what: str = "JSON file", limit: int = MAX_YAML_BYTES) -> Any:
+    """A JSON file of at most ``limit`` bytes (:func:`read_text`) parsed; ValueError naming the file otherwise.
+
+    Nesting too deep for the parser (``[[[[...``) is a ValueError too, not a RecursionError.
+    """
+    text = read_text(path, what, limit)
+    try:
+        return json.loads(text)
+    except ValueError as error:  # JSONDecodeError
+        raise ValueError(f"{what} {str(path)!r} is not valid JSON ({quote(str(error))})") from None
+    except RecursionError:
+        raise ValueError(f"{what} {str(path)!r} is nested too deeply to be read") from None
+
+
+@functools.lru_cache(maxsize=YAML_CACHE_FILES)
+def _parse_file(path: str, version: tuple[int, int, int, int]) -> Any:
+    """The parsed content of ``path`` as of ``version`` (its inode, size and times): each file is parsed once."""
+    return parse_yaml(read_text(path), f"config file {path!r}")
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
-    """A YAML file holding a mapping (empty file: ``{}``); ValueError naming the file otherwise."""
+    """A YAML file holding a mapping (empty file: ``{}``); ValueError naming the file otherwise.
+
+    The parsed file is cached (keyed by its inode, size and modification times, so an edit is
+    read again) and each call gets its own copy: a sweep validating thousands of configs reads
+    the env and controller files once, not once per config.
+    """
     path = Path(path)
-    data = parse_yaml(read_text(path), f"config file {str(path)!r}")
+    try:
+        info = path.stat()
+    except OSError:
+        info = None
+    if info is None or not path.is_file():
+        read_text(path)  # the message of a missing path or of a folder
+    version = (info.st_ino, info.st_size, info.st_mtime_ns, info.st_ctime_ns)
+    data = copy.deepcopy(_parse_file(str(path), version))
     if data is None:
         return {}
     if not isinstance(data, dict):
