@@ -18,6 +18,7 @@ LOST_HOVER_SEEDS = [5, 13, 25, 59, 60, 92]
 # the paper's per-rotor clip on the controller as it was then (before the rotor-lag margins:
 # Table 1 joint gains, no lead), which these seeds were found with
 CLIP = {**saturation.ALLOCATIONS["clip"], **margins.FORMER_DEFAULT}
+VEHICLE_MODES_HZ = 50.0  # the airframe's modes lie far below; the observer's eta delay line rings near 500 Hz
 
 
 def zero_residual_outcomes(env_id: str, seeds: list[int], **overrides) -> list[str]:
@@ -94,8 +95,10 @@ def test_linearization_is_stable_and_the_lead_gives_back_the_damping_the_rotor_l
     for result in (with_lag, without_lag, former):
         assert result["at_trim"] and result["stable"] and not result["saturated"]
         assert np.allclose(result["thrusts_at_trim_N"], odquad_gym.params.ODQuadParams.default().hover_thrust)
-    damping = {name: r["least_damped_modes"][0]["damping"] for name, r in
-               (("with", with_lag), ("without", without_lag), ("former", former))}
+    def vehicle_damping(result) -> float:  # modes the vehicle can show (not the delay line's near 500 Hz)
+        return min(m["damping"] for m in result["least_damped_modes"] if m["frequency_hz"] < VEHICLE_MODES_HZ)
+
+    damping = {name: vehicle_damping(r) for name, r in (("with", with_lag), ("without", without_lag), ("former", former))}
     assert damping["former"] < 0.25 < 0.3 < damping["with"] and damping["without"] > 0.3, damping
 
 
@@ -134,13 +137,17 @@ def _uniform_plant(**values) -> dict:
 
 def test_the_baseline_holds_slow_rotors_and_a_light_vehicle():
     """The cliff was 33 ms of rotor lag (every hover lost at 33-40 ms, and at 30 ms with
-    masses x 0.9); the lead and the joint gains move it beyond 45 ms."""
+    masses x 0.9) and 30 ms of motion-capture latency; the lead, the joint gains and the
+    observer's delayed eta move them beyond 45 ms and 30 ms."""
     slow = _uniform_plant(rotor_time_constant=0.045)
     assert zero_residual_outcomes("ODQuad-Hover-v0", [7001, 7002], model_mismatch=slow) == ["", ""]
     light = _uniform_plant(rotor_time_constant=0.04, mass_scale=0.85)
     assert zero_residual_outcomes("ODQuad-Hover-v0", [7003], model_mismatch=light) == [""]
-    former = {"gains": {"joints": {"kp": [375.0, 375.0], "kd": [25.5, 25.5]}}, "rotor_lag_compensation": {"enabled": False}}
-    assert all(zero_residual_outcomes("ODQuad-Hover-v0", [7001], model_mismatch=slow, controller=former))
+    assert all(zero_residual_outcomes("ODQuad-Hover-v0", [7001], model_mismatch=slow, controller=margins.FORMER_DEFAULT))
+    late = _uniform_plant(mocap_latency=0.03)
+    assert zero_residual_outcomes("ODQuad-Hover-v0", [7004, 7005], model_mismatch=late) == ["", ""]
+    assert all(zero_residual_outcomes("ODQuad-Hover-v0", [7004, 7005], model_mismatch=late,
+                                      controller=margins.FORMER_DEFAULT))
 
 
 def test_margins_place_the_default_inside_and_the_former_default_outside():

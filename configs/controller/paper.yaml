@@ -35,3 +35,5 @@ observer:
   gains: [1000.0, 1000.0, 1000.0, 400.0, 400.0, 35.0, 200.0, 200.0]   # 1/s, K_o (Table 2), ordered as q
   gain_scale: 0.05                       # 1, multiplies every K_o: Table 2 diverges under the paper's noise (docs/fidelity.md)
   coriolis: false                        # the paper's observer neglects C^T qd
+  translational_delay: 0.01              # s, translational eta delayed to meet the motion capture's late velocity
+                                         # (a deviation, docs/fidelity.md); latency: 0 nominal, 0-20 ms with mismatch

@@ -24,3 +24,4 @@ rotor_lag_compensation:
   enabled: false
 observer:
   gain_scale: 1.0                        # Table 2 as published
+  translational_delay: 0.0               # eta as applied

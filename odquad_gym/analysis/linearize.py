@@ -126,15 +126,17 @@ class LinearizedLoop:
             plant.set_rotor_time_constants(np.full(4, change.rotor_time_constant))
         plant.set_vehicle_inertials(np.full(3, change.mass_scale), np.ones((3, 3)), np.zeros(3))
         plant.set_actuator_gains(np.full(4, change.thrust_gain), np.ones(4), np.ones(2))
-        # the motion-capture delay line: its newest samples are state too, in ring-relative order
+        # the delay lines (motion capture, the observer's eta): their newest samples are state
+        # too, in ring-relative order
         self.latency_samples = self.loop.sensor.latency_samples
+        self.observer_delay_samples = int(self.loop.constants[kernels.K.OBSERVER_DELAY])
         q0 = np.concatenate([HOVER_POSITION, attitude, equilibrium_joints(attitude, params.joint_limit)])
         self.loop.reset(q0)
         model = self.loop.plant.model
         self.nv, self.na = model.nv, model.na
-        self.size = 2 * self.nv + self.na + sum(size for _, _, size in LOOP_REGISTERS) + 9 * self.latency_samples
-        self._qpos0 = np.empty(model.nq)
+        self._qpos0 = model.qpos0.copy()
         self._full = mujoco.mjtState.mjSTATE_INTEGRATION
+        self.size = len(self.get())
 
     # the state: [dqpos (nv, tangent at qpos0), qvel, act, loop registers]
     def get(self) -> np.ndarray:
@@ -146,11 +148,16 @@ class LinearizedLoop:
         return np.concatenate([dq, data.qvel, data.act, *registers, *[self.loop.state[i] for i in self._ring()]])
 
     def _ring(self) -> list[np.ndarray]:
-        """State indices of the delay line's newest samples, newest first (the ring's slots
+        """State indices of the delay lines' newest samples, newest first (a ring's slots
         move each step; their order relative to the newest does not)."""
-        count = int(self.loop.state[kernels.S.HISTORY_COUNT])
-        slots = [(count - 1 - j) % kernels.HISTORY_SAMPLES for j in range(self.latency_samples)]
-        return [kernels.S.POSE_HISTORY + 9 * slot + np.arange(9) for slot in slots]
+        lines = ((kernels.S.POSE_HISTORY, kernels.S.HISTORY_COUNT, 9, self.latency_samples),
+                 (kernels.S.ETA_HISTORY, kernels.S.ETA_COUNT, 3, self.observer_delay_samples))
+        indices = []
+        for start, counter, width, samples in lines:
+            count = int(self.loop.state[counter])
+            indices += [start + width * ((count - 1 - j) % kernels.HISTORY_SAMPLES) + np.arange(width)
+                        for j in range(samples)]
+        return indices
 
     def set(self, x: np.ndarray) -> None:
         data = self.loop.plant.data
@@ -165,8 +172,8 @@ class LinearizedLoop:
             self.loop.state[offset : offset + size] = x[cursor : cursor + size]
             cursor += size
         for indices in self._ring():
-            self.loop.state[indices] = x[cursor : cursor + 9]
-            cursor += 9
+            self.loop.state[indices] = x[cursor : cursor + len(indices)]
+            cursor += len(indices)
         mujoco.mj_forward(model, data)
 
     def labels(self) -> list[str]:
@@ -177,6 +184,7 @@ class LinearizedLoop:
             parts = COORDINATES if size == 8 else [str(i) for i in range(size)]
             loop += [f"{name} {part}" for part in parts]
         ring = [f"pose delay line {j} {i}" for j in range(self.latency_samples) for i in range(9)]
+        ring += [f"observer eta delay line {j} {c}" for j in range(self.observer_delay_samples) for c in COORDINATES[:3]]
         return plant + loop + ring
 
     def settle(self, seconds: float) -> float:

@@ -46,10 +46,12 @@ THRUST_GAIN_RANGE = (0.3, 3.0)
 REGION_LAGS_MS = np.arange(10.0, 91.0, 8.0)
 REGION_MASSES = np.round(np.arange(0.7, 1.31, 0.075), 3)
 PAPER_EXACT_FILE = CONFIG_DIR / "controller" / "paper_exact.yaml"
-# the default before the margin analysis: Table 1's joint gains and no rotor-lag compensation
+# the default before the margin analysis: Table 1's joint gains, no rotor-lag lead, eta not
+# delayed in the observer
 FORMER_DEFAULT = {
     "gains": {"joints": {"kp": [375.0, 375.0], "kd": [25.5, 25.5], "ki": [150.0, 150.0]}},
     "rotor_lag_compensation": {"enabled": False},
+    "observer": {"translational_delay": 0.0},
 }
 
 

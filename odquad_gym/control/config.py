@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from odquad_gym.config import CONFIG_DIR, as_array, as_bool, as_float, check_keys, load_yaml
+from odquad_gym.sensors import MAX_POSE_LATENCY
 
 DEFAULT_CONTROLLER_FILE = CONFIG_DIR / "controller" / "paper.yaml"
 
@@ -50,6 +51,7 @@ class ObserverConfig:
     gains: np.ndarray  # 1/s, K_o (Table 2), ordered as q
     gain_scale: float  # 1, multiplies every K_o
     coriolis: bool  # C^T qd in the observer's model rate
+    translational_delay: float  # s, translational eta delayed to meet the motion capture's late momentum
 
     @property
     def effective_gains(self) -> np.ndarray:
@@ -61,7 +63,7 @@ class ObserverConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "observer") -> ObserverConfig:
-        keys = ("gains", "gain_scale", "coriolis")
+        keys = ("gains", "gain_scale", "coriolis", "translational_delay")
         check_keys(data, keys, where, required=keys)
         gains = as_array(f"{where}.gains", data["gains"], (8,))
         if np.any(gains <= 0):
@@ -70,6 +72,8 @@ class ObserverConfig:
             gains=gains,
             gain_scale=as_float(f"{where}.gain_scale", data["gain_scale"], low=0.0, low_open=True),
             coriolis=as_bool(f"{where}.coriolis", data["coriolis"]),
+            translational_delay=as_float(f"{where}.translational_delay", data["translational_delay"], low=0.0,
+                                         high=MAX_POSE_LATENCY),
         )
 
 

@@ -14,9 +14,20 @@ Euler form would be a dead-beat, noise-through estimator at the edge of its rang
 
 h_C is recovered with the pseudo-inverse of J_C^T (J_C has full row rank away from
 the RPY singularity).
+
+``translational_delay`` (a deviation; the paper's measurements are not late): the
+translational momentum comes from the motion capture's linear velocity, which may be
+late, while eta is the force applied now (the rotational and joint rates come from the
+gyro and the encoders, on board). A commanded change of thrust then reaches the residual
+as a spurious force until the late momentum shows it, and with the compensation fed back
+this closes a loop whose delay margin is about 1 / K_o (20 ms at Table 2 x 0.05).
+Delaying the translational rows of eta by ``translational_delay`` (whole control periods;
+the first samples of an episode repeat its first eta) puts both on one clock.
 """
 
 from __future__ import annotations
+
+from collections import deque
 
 import numpy as np
 
@@ -33,8 +44,10 @@ class MomentumObserver:
         self.residual = np.zeros(8)  # r ~ J_C^T h_C, generalized
         self.wrench = np.zeros(6)  # h_C estimate, world frame, moment about the contact point
         self.generalized_estimate = np.zeros(8)  # J_C^T h_C-hat, what the controller compensates
+        self.delay_samples = round(self.config.translational_delay / dt)
         self._momentum: np.ndarray | None = None
         self._model_rate: np.ndarray | None = None
+        self._eta_history: deque[np.ndarray] = deque(maxlen=self.delay_samples + 1)
 
     def reset(self) -> None:
         self.residual[:] = 0.0
@@ -42,6 +55,7 @@ class MomentumObserver:
         self.generalized_estimate[:] = 0.0
         self._momentum = None
         self._model_rate = None
+        self._eta_history.clear()
 
     def update(self, measurement: Measurement, applied_generalized_force: np.ndarray) -> np.ndarray:
         """Feed the measurement at sample k and eta applied during [k, k+1); returns r."""
@@ -54,7 +68,10 @@ class MomentumObserver:
             self.wrench = np.linalg.lstsq(contact_jacobian.T, self.residual, rcond=None)[0]
             # the projection drops what a platform-fixed contact cannot explain (joint friction)
             self.generalized_estimate = contact_jacobian.T @ self.wrench
-        model_rate = applied_generalized_force - self.model.gravity_vector(q)
+        self._eta_history.append(np.array(applied_generalized_force[0:3], dtype=float))
+        eta = np.array(applied_generalized_force, dtype=float)
+        eta[0:3] = self._eta_history[0]
+        model_rate = eta - self.model.gravity_vector(q)
         if self.config.coriolis:
             model_rate = model_rate + self.model.coriolis_matrix(q, qd).T @ qd
         self._momentum = momentum

@@ -86,6 +86,8 @@ STATE = Layout("state", [
     Field("SATURATION_SUM", 6, "control steps since the period began with each actuator's demand beyond its limits"),
     Field("POSE_HISTORY", 9 * HISTORY_SAMPLES, "ring of true (position, attitude, linear velocity) for the latency"),
     Field("HISTORY_COUNT", 1, "samples written into the ring since reset"),
+    Field("ETA_HISTORY", 3 * HISTORY_SAMPLES, "ring of the observer's translational eta, for its input delay"),
+    Field("ETA_COUNT", 1, "samples written into that ring since reset"),
 ])
 S = STATE.at
 
@@ -114,6 +116,7 @@ CONSTANTS = Layout("constants", [
     Field("MAX_THRUST", 1, "N", lambda p: p.controller.params.max_thrust),
     Field("MAX_TORQUE", 1, "N m", lambda p: p.controller.params.max_joint_torque),
     Field("OBSERVER_BLEND", 8, "observer gains as blends", lambda p: p.observer.blend),
+    Field("OBSERVER_DELAY", 1, "observer translational input delay, samples", lambda p: p.observer.delay_samples),
     Field("ROTOR_BLEND", 1, "rotor-lag estimate blend", lambda p: p.controller.rotor_lag_model().blend),
     Field("NOISE_STD", 5, "position, attitude, joint angle, linear velocity, angular velocity", lambda p: [
         p.sensor.noise.position_std, p.sensor.noise.attitude_std, p.sensor.noise.joint_angle_std,
@@ -601,6 +604,16 @@ def _observer_update(q, qd, eta, mass, gravity, params, constants, state, scratc
             for i in range(6):
                 acc += jacobian[i, k] * wrench[i]
             state[S.GENERALIZED + k] = acc
+    delay = int(constants[K.OBSERVER_DELAY])
+    if delay > 0:  # MomentumObserver's input delay: translational eta of min(delay, samples so far) samples ago
+        count = int(state[S.ETA_COUNT])
+        write = count % HISTORY_SAMPLES
+        for i in range(3):
+            state[S.ETA_HISTORY + 3 * write + i] = eta[i]
+        read = S.ETA_HISTORY + 3 * ((write - min(delay, count)) % HISTORY_SAMPLES)
+        state[S.ETA_COUNT] = count + 1.0
+        for i in range(3):
+            eta[i] = state[read + i]
     for i in range(8):
         state[S.MOMENTUM + i] = momentum[i]
         state[S.MODEL_RATE + i] = eta[i] - gravity[i]
