@@ -328,20 +328,24 @@ def boolean() -> Validator:
     return _with_allowed(as_bool, "true or false")
 
 
-def vector(size: int, low: float = -np.inf, high: float = np.inf) -> Validator:
+def vector(size: int, low: float = -np.inf, high: float = np.inf, low_open: bool = False) -> Validator:
+    """``size`` finite numbers, each in [low, high] (``low_open``: each above ``low``)."""
+    bounds = _range_text(low, high, low_open)
+
     def check(key: str, value: Any) -> np.ndarray:
         array = as_array(key, value, (size,))
-        if np.any(array < low) or np.any(array > high):
-            raise ValueError(f"{key}: {quote(array)} has elements outside the allowed range [{low}, {high}]")
+        below = array <= low if low_open else array < low
+        if np.any(below) or np.any(array > high):
+            raise ValueError(f"{key}: {quote(array)} has elements outside the allowed range {bounds}")
         array.setflags(write=False)
         return array
 
-    return _with_allowed(check, f"{size} numbers, each in [{low}, {high}]")
+    return _with_allowed(check, f"{size} numbers, each in {bounds}")
 
 
-def interval(low: float = -np.inf, high: float = np.inf) -> Validator:
-    """A pair [a, b] with low <= a <= b <= high."""
-    inner = vector(2, low, high).raw
+def interval(low: float = -np.inf, high: float = np.inf, low_open: bool = False) -> Validator:
+    """A pair [a, b] with low <= a <= b <= high (``low_open``: low < a)."""
+    inner = vector(2, low, high, low_open).raw
 
     def check(key: str, value: Any) -> np.ndarray:
         pair = inner(key, value)
@@ -349,7 +353,7 @@ def interval(low: float = -np.inf, high: float = np.inf) -> Validator:
             raise ValueError(f"{key}: expected [low, high] with low <= high, got {pair.tolist()}")
         return pair
 
-    return _with_allowed(check, f"[a, b] with {low} <= a <= b <= {high}")
+    return _with_allowed(check, f"[a, b] with {low} {'<' if low_open else '<='} a <= b <= {high}")
 
 
 def integer(low: int = 0, high: int | None = None) -> Validator:

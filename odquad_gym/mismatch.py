@@ -58,7 +58,8 @@ RANGES = {
     "inertia_scale": interval(0.5, 2.0),
     "thrust_gain": interval(0.5, 1.5),
     "drag_ratio_scale": interval(0.5, 1.5),
-    "rotor_time_constant": interval(0.0, 0.1),
+    # the plant's rotor lag (motor_lag) is a first-order filter: its time constants must be positive
+    "rotor_time_constant": interval(0.0, 0.1, low_open=True),
     "servo_gain": interval(0.5, 1.5),
     "mocap_latency": interval(0.0, MAX_POSE_LATENCY),
     "linear_drag": interval(0.0, 5.0),
