@@ -60,7 +60,7 @@ from gymnasium.vector.utils import batch_space
 from odquad_gym.config import quote
 from odquad_gym.envs import step_kernel
 from odquad_gym.envs.action_modes import ACTION_SIZE, validate_action
-from odquad_gym.envs.odquad_env import ODQuadEnv, short_time_limit
+from odquad_gym.envs.odquad_env import SEED, ODQuadEnv, short_time_limit
 from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
 from odquad_gym.envs.step_kernel import ERRORS, H
 from odquad_gym.fast import loop_kernels as kernels
@@ -149,9 +149,12 @@ class ODQuadVectorEnv(VectorEnv):
         """Reset every env (or those of ``options["reset_mask"]``); ``seed`` int s seeds env e with s + e."""
         mask = np.ones(self.num_envs, dtype=bool)
         if options and "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"], dtype=bool)
-            if mask.shape != (self.num_envs,):
-                raise ValueError(f"options.reset_mask: expected {self.num_envs} booleans, got shape {mask.shape}")
+            mask = options["reset_mask"]
+            # as Gymnasium's vector envs: a numpy bool array, one entry per env (never ints, strings or NaN cast to bool)
+            if not (isinstance(mask, np.ndarray) and mask.dtype == np.bool_ and mask.shape == (self.num_envs,)):
+                raise ValueError(f"options.reset_mask: expected a numpy bool array of shape ({self.num_envs},), got "
+                                 f"{quote(mask)}" + (f" (dtype {mask.dtype}, shape {mask.shape})"
+                                                     if isinstance(mask, np.ndarray) else ""))
         seeds = self._seeds(seed)
         infos = self._blank_infos()
         for e in np.flatnonzero(mask):
@@ -164,14 +167,13 @@ class ODQuadVectorEnv(VectorEnv):
         return self._observations.copy(), infos
 
     def _seeds(self, seed) -> list[int | None]:
-        if seed is None:
-            return [None] * self.num_envs
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            return [int(seed) + e for e in range(self.num_envs)]
-        seeds = list(seed)
-        if len(seeds) != self.num_envs:
-            raise ValueError(f"seed: expected an integer or {self.num_envs} seeds, got {len(seeds)}")
-        return seeds
+        """One seed per env (:data:`~odquad_gym.envs.odquad_env.SEED` each): s + e for an integer s, or a list's."""
+        if not (isinstance(seed, (list, tuple)) or (isinstance(seed, np.ndarray) and seed.ndim == 1)):
+            seed = SEED("seed", seed)
+            return [None if seed is None else seed + e for e in range(self.num_envs)]
+        if len(seed) != self.num_envs:
+            raise ValueError(f"seed: expected an integer or a list of {self.num_envs} seeds, got {len(seed)} seeds")
+        return [SEED(f"seed[{e}]", value) for e, value in enumerate(seed)]
 
     def step(self, actions):
         actions = validate_action(actions, batch=self.num_envs)

@@ -598,3 +598,66 @@ def test_tables_show_no_nan_and_no_raw_pipes_newlines_or_escapes():
     text = format_sweep_table({"sweep": "s\x1b", "episodes": 2, "seed": 0, "configs": {name: row}})
     assert "nan" not in text and "\x1b" not in text and len(text.splitlines()) == 4
     assert "\n" not in _short("run\nwith\x1b[2J") and "\x1b" not in _short("x\x1b[2J")
+
+
+# ------------------------------------------------------------------ minors: env arguments refused where they are given
+def test_a_zero_rotor_time_constant_is_refused_at_validation():
+    import gymnasium as gym
+
+    import odquad_gym  # noqa: F401  (registers the ids)
+    from odquad_gym.mismatch import model_mismatch
+
+    block = {**gym.make("ODQuad-Hover-v0").unwrapped.config["model_mismatch"].ranges, "enabled": True,
+             "com_offset_max": 0.0}
+    for bad in ([0.0, 0.0], [0.0, 0.02]):  # passed validation and failed at reset before
+        with pytest.raises(ValueError, match=r"model_mismatch\.rotor_time_constant: .* outside the allowed range \(0"):
+            model_mismatch("model_mismatch", {**block, "rotor_time_constant": bad})
+        with pytest.raises(ValueError, match=r"model_mismatch\.rotor_time_constant"):
+            gym.make("ODQuad-Hover-v0", model_mismatch={"enabled": True, "rotor_time_constant": bad})
+    assert model_mismatch("model_mismatch", {**block, "rotor_time_constant": [1e-3, 0.02]}).enabled
+
+
+@pytest.fixture(scope="module")
+def hover_envs():
+    import gymnasium as gym
+
+    import odquad_gym  # noqa: F401
+
+    single, vector = gym.make("ODQuad-Hover-v0", episode_duration=0.1), gym.make_vec("ODQuad-Hover-v0", num_envs=3)
+    yield single, vector
+    single.close()
+    vector.close()
+
+
+@pytest.mark.parametrize("mask", [np.array([1, 0, 1]), np.array(["a", "", "b"]), np.array([np.nan, 0.0, 1.0]),
+                                  [True, False, True], np.ones(2, dtype=bool), np.ones((3, 1), dtype=bool)],
+                         ids=["ints", "strings", "nan", "list", "short", "2d"])
+def test_the_vector_reset_mask_is_a_bool_array_of_one_entry_per_env(hover_envs, mask):
+    _, vector = hover_envs
+    with pytest.raises(ValueError, match="reset_mask"):  # ints, strings and NaN were cast to bool before
+        vector.reset(options={"reset_mask": mask})
+    vector.reset(seed=0)
+    vector.reset(options={"reset_mask": np.array([False, True, False])})
+
+
+@pytest.mark.parametrize("seed", [1.5, True, "abcd", -1, np.float64(2.0)])
+def test_a_seed_that_is_not_an_integer_is_refused(hover_envs, seed):
+    single, vector = hover_envs
+    with pytest.raises(ValueError, match="seed"):  # gymnasium.error.Error, or True taken as 1, before
+        single.reset(seed=seed)
+    with pytest.raises(ValueError, match="seed"):
+        vector.reset(seed=seed)
+    with pytest.raises(ValueError, match=r"seed\[1\]"):
+        vector.reset(seed=[0, seed, 2])
+
+
+def test_none_and_integer_seeds_still_reset(hover_envs):
+    single, vector = hover_envs
+    first, _ = single.reset(seed=np.int64(7))  # a numpy integer was refused by gymnasium's seeding before
+    assert np.array_equal(first, single.reset(seed=7)[0])
+    single.reset(seed=None)
+    batch, _ = vector.reset(seed=np.int64(7))
+    assert np.array_equal(batch, vector.reset(seed=[7, 8, 9])[0])
+    assert np.array_equal(batch, vector.reset(seed=np.arange(7, 10))[0])
+    vector.reset(seed=[None, 1, None])
+    vector.reset()

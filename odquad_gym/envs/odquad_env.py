@@ -13,6 +13,7 @@ import numpy as np
 from gymnasium import spaces
 
 from odquad_gym import POLICY_RATE_HZ
+from odquad_gym.config import integer, optional
 from odquad_gym.envs import step_kernel
 from odquad_gym.envs.action_modes import action_space, make_action_mode, validate_action
 from odquad_gym.envs.env_config import CONTROL_RATE_HZ, load_env_config
@@ -27,6 +28,11 @@ from odquad_gym.plant import PlantInstabilityError
 from odquad_gym.plant.plant import VEHICLE_BODIES
 from odquad_gym.tasks import TASKS
 from odquad_gym.trajectories import Hover
+
+
+# ``reset(seed=...)``: None or a non-negative integer (a numpy integer too), never a bool,
+# a float or a string (Gymnasium's seeding takes True as 1 and refuses numpy integers)
+SEED = optional(integer(0))
 
 
 def vehicle_collision_geoms(plant) -> np.ndarray:
@@ -290,8 +296,8 @@ class ODQuadEnv(gym.Env):
 
     # --------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Draw a new episode from ``self.np_random`` (seeded by ``seed``); ``options`` is unused."""
-        super().reset(seed=seed)
+        """Draw a new episode from ``self.np_random`` (seeded by ``seed``, :data:`SEED`); ``options`` is unused."""
+        super().reset(seed=SEED("seed", seed))
         self.episode = None  # a reset that raises (bad user trajectory) leaves no episode to step
         setup = self.task.sample_episode(self.np_random, self.config, self.params, self.scene, self.user_trajectory)
         loop = self.loop
