@@ -68,6 +68,52 @@ def env_id_for_mode(env_id: str, action_mode: str) -> str:
         return FULL_ACTION_ENVIRONMENTS[env_id]
     return env_id
 
+
+def _id_task_and_mode(env_id: str) -> tuple[str, str]:
+    if not isinstance(env_id, str):
+        raise ValueError(f"env_id: expected a registered ODQuad id, got {type(env_id).__name__}")
+    if env_id in ENVIRONMENTS:
+        return ENVIRONMENTS[env_id][0], "residual"
+    if env_id in FULL_ACTION_ENVIRONMENTS:
+        return ENVIRONMENTS[FULL_ACTION_ENVIRONMENTS[env_id]][0], "full"
+    raise ValueError(f"env_id: {env_id!r} is not one of {sorted([*ENVIRONMENTS, *FULL_ACTION_ENVIRONMENTS])}")
+
+
+def check_task_of_id(env_id: str | None, task: str, action_mode: str) -> None:
+    """Refuse ``gym.make(env_id, task=...)`` with another task than the id's: it would run under the
+    id's time limit (a Hover limit ends a GraspTransport episode at a quarter). ``env_id`` None: an env
+    made without the registry, nothing to check."""
+    if env_id is None:
+        return
+    own_task, _ = _id_task_and_mode(env_id)
+    if task != own_task:
+        task_id = next((id_ for id_, (name, _) in ENVIRONMENTS.items() if name == task), None)
+        use = "" if task_id is None else f"; for {task!r} make {env_id_for_mode(task_id, action_mode)}"
+        raise ValueError(f"task: {env_id} is the {own_task!r} task, with that task's time limit, not {task!r}{use}")
+
+
+def check_mode_of_id(env_id: str | None, action_mode: str, episode_steps: int, policy_rate_hz: int) -> None:
+    """Refuse ``gym.make(env_id, action_mode=...)`` with another mode than the id's when the id's time
+    limit would end the episode early: ``gym.make("ODQuad-Hover-v0", action_mode="full")`` counts the
+    residual id's 500 steps at the full mode's 500 Hz and ends a 10 s episode after 1 s. The message names
+    the mode's own id (``ODQuad-Hover-Full-v0``). Within the id's limit (a shorter ``episode_duration``)
+    the override is allowed."""
+    if env_id is None:
+        return
+    _, own_mode = _id_task_and_mode(env_id)
+    limit = registry[env_id].max_episode_steps
+    if action_mode == own_mode or limit is None or limit >= episode_steps:
+        return
+    mode_id = env_id_for_mode(env_id, action_mode)
+    hint = "" if (registry[mode_id].max_episode_steps or episode_steps) >= episode_steps else \
+        f" with max_episode_steps={episode_steps}"
+    raise ValueError(
+        f"action_mode: {action_mode!r} on {env_id} would end every episode after {limit / policy_rate_hz:g} s "
+        f"of its {episode_steps / policy_rate_hz:g} s (the id's time limit is {limit} steps, at "
+        f"{policy_rate_hz} Hz); make {mode_id}{hint} for {action_mode} actions"
+    )
+
+
 for _env_id, (_task, _duration) in ENVIRONMENTS.items():
     for _mode, _id in (("residual", _env_id), ("full", full_action_id(_env_id))):
         if _id not in registry:
@@ -75,8 +121,12 @@ for _env_id, (_task, _duration) in ENVIRONMENTS.items():
                 id=_id,
                 entry_point=ENTRY_POINT,
                 vector_entry_point=VECTOR_ENTRY_POINT,
-                kwargs={"task": _task, "action_mode": _mode},
+                # env_id: the env refuses a task or action_mode override that the id's time limit does not fit
+                kwargs={"task": _task, "action_mode": _mode, "env_id": _id},
                 max_episode_steps=round(_duration * POLICY_RATE_HZ[_mode]),
             )
 
-__all__ = ["ENVIRONMENTS", "FULL_ACTION_ENVIRONMENTS", "POLICY_RATE_HZ", "env_id_for_mode", "full_action_id"]
+__all__ = [
+    "ENVIRONMENTS", "FULL_ACTION_ENVIRONMENTS", "POLICY_RATE_HZ", "check_mode_of_id", "check_task_of_id",
+    "env_id_for_mode", "full_action_id",
+]

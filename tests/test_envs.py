@@ -69,7 +69,7 @@ def test_registry_matches_config():
             env = gym.make(id_)
             spec = gym.spec(id_)
             assert spec.entry_point == "odquad_gym.envs.odquad_env:ODQuadEnv"
-            assert spec.kwargs == {"task": task, "action_mode": mode}
+            assert spec.kwargs == {"task": task, "action_mode": mode, "env_id": id_}
             assert env.unwrapped.episode_duration == pytest.approx(duration)
             assert spec.max_episode_steps == env.unwrapped.max_episode_steps == round(duration * rate)
             assert env.unwrapped.dt == pytest.approx(1.0 / rate)
@@ -79,7 +79,7 @@ def test_registry_matches_config():
 
 
 def test_policy_rate_defaults_to_the_action_modes_and_an_explicit_rate_wins():
-    full = gym.make("ODQuad-Hover-v0", action_mode="full", max_episode_steps=5000).unwrapped
+    full = gym.make("ODQuad-Hover-Full-v0").unwrapped
     assert full.policy_rate_hz == full.config["policy_rate_hz"] == 500
     assert full.control_steps_per_action == 2
     chosen = gym.make("ODQuad-Hover-Full-v0", policy_rate_hz=250).unwrapped
@@ -91,9 +91,9 @@ def test_policy_rate_defaults_to_the_action_modes_and_an_explicit_rate_wins():
 def test_a_time_limit_shorter_than_the_episode_warns_in_the_vector_env_and_stops_a_run():
     from agents.ppo import make_env
 
-    short = r"TimeLimit \(500 steps\) ends episodes before their 5000 steps"
-    with pytest.warns(UserWarning, match=short):  # the residual id's 500 steps at 500 Hz
-        gym.make_vec("ODQuad-Hover-v0", num_envs=2, action_mode="full").close()
+    short = r"TimeLimit \(500 steps\) ends episodes before their 1000 steps"
+    with pytest.warns(UserWarning, match=short):  # the residual id's 500 steps for a 20 s episode
+        gym.make_vec("ODQuad-Hover-v0", num_envs=2, episode_duration=20.0).close()
     with pytest.raises(ValueError, match=r"max_episode_steps: the TimeLimit \(5000 steps\) ends episodes before"):
         make_env("ODQuad-Hover-Full-v0", "full", {"policy_rate_hz": 1000})
     with warnings.catch_warnings():

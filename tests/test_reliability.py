@@ -661,3 +661,36 @@ def test_none_and_integer_seeds_still_reset(hover_envs):
     assert np.array_equal(batch, vector.reset(seed=np.arange(7, 10))[0])
     vector.reset(seed=[None, 1, None])
     vector.reset()
+
+
+def test_full_actions_on_a_residual_id_whose_limit_ends_the_episode_early_are_refused():
+    import gymnasium as gym
+
+    import odquad_gym  # noqa: F401
+
+    full_id = r"make ODQuad-Hover-Full-v0"
+    with pytest.raises(ValueError, match=rf"action_mode: 'full' on ODQuad-Hover-v0 .* after 1 s of its 10 s.*{full_id}"):
+        gym.make("ODQuad-Hover-v0", action_mode="full")  # truncated silently at 1 s before
+    with pytest.raises(ValueError, match=full_id):
+        gym.make_vec("ODQuad-Hover-v0", num_envs=2, action_mode="full")  # a warning before
+    # within the id's limit the override is no truncation, and the Full id with residual
+    # actions keeps its 10 s (its 5000 steps are more than the residual episode's 500)
+    assert gym.make("ODQuad-Hover-v0", action_mode="full", episode_duration=1.0).unwrapped.max_episode_steps == 500
+    env = gym.make("ODQuad-Hover-Full-v0", action_mode="residual")
+    assert env.unwrapped.max_episode_steps == 500 <= env.spec.max_episode_steps
+    with pytest.raises(ValueError, match=r"make ODQuad-Hover-v0 with max_episode_steps=10000"):
+        gym.make("ODQuad-Hover-Full-v0", action_mode="residual", episode_duration=200.0)
+
+
+@pytest.mark.parametrize("env_id, task, use", [("ODQuad-Hover-v0", "grasp_transport", "ODQuad-GraspTransport-v0"),
+                                               ("ODQuad-Track-Full-v0", "hover", "ODQuad-Hover-Full-v0")])
+def test_a_task_override_other_than_the_ids_is_refused(env_id, task, use):
+    import gymnasium as gym
+
+    import odquad_gym  # noqa: F401
+
+    with pytest.raises(ValueError, match=rf"task: {env_id} is the .* task.* make {use}"):
+        gym.make(env_id, task=task)  # ran under the other id's time limit before
+    with pytest.raises(ValueError, match=rf"task: .* make {use}"):
+        gym.make_vec(env_id, num_envs=2, task=task)
+    gym.make(env_id, task=gym.spec(env_id).kwargs["task"]).close()  # the id's own task, as given by the registry

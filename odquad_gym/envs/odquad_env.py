@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from odquad_gym import POLICY_RATE_HZ
+from odquad_gym import POLICY_RATE_HZ, check_mode_of_id, check_task_of_id
 from odquad_gym.config import integer, optional
 from odquad_gym.envs import step_kernel
 from odquad_gym.envs.action_modes import action_space, make_action_mode, validate_action
@@ -45,10 +45,11 @@ def vehicle_collision_geoms(plant) -> np.ndarray:
 def short_time_limit(time_limit: int | None, episode_steps: int) -> str:
     """Why a TimeLimit would end every episode before its own length ("" when it does not).
 
-    E.g. ``gym.make("ODQuad-Hover-v0", action_mode="full")``: the id's limit (500 steps) is
-    counted at the residual mode's 50 Hz, and the full mode's default rate is 500 Hz. The
-    vector env warns with it; ``agents`` refuses such a run. (A single env cannot see the
-    TimeLimit that ``gym.make`` wraps around it.)"""
+    E.g. ``gym.make("ODQuad-Hover-v0", episode_duration=20.0)``: the id's limit (500 steps)
+    ends the 1000-step episode at 10 s. The vector env warns with it; ``agents`` refuses such
+    a run. (A single env cannot see the TimeLimit that ``gym.make`` wraps around it; an
+    ``action_mode`` or ``task`` override that the id's limit does not fit is refused by the
+    env itself: ``odquad_gym.check_mode_of_id`` / ``check_task_of_id``.)"""
     if time_limit is None or time_limit >= episode_steps:
         return ""
     return (f"the TimeLimit ({time_limit} steps) ends episodes before their {episode_steps} steps "
@@ -158,8 +159,10 @@ class ODQuadEnv(gym.Env):
     registry's TimeLimit (``max_episode_steps`` = default duration x default policy rate:
     500, 1000, 2150 for the residual ids, 5000, 10000, 21500 for the Full ids) and, so that ``episode_duration`` / ``policy_rate_hz`` overrides take
     effect, the env itself after ``round(episode_duration * policy_rate_hz)`` steps
-    (pass ``max_episode_steps=`` to ``gym.make`` when an override, or ``action_mode="full"``
-    on a residual id, makes episodes longer: ``short_time_limit``).
+    (pass ``max_episode_steps=`` to ``gym.make`` when an override makes episodes longer:
+    ``short_time_limit``). ``action_mode="full"`` on a residual id, whose limit would end the
+    episode early (1 s of Hover's 10 s), is a ``ValueError`` naming the ``-Full-v0`` id, and a
+    ``task`` other than the id's is a ``ValueError`` naming the task's id.
     A trajectory callable that returns a bad value (wrong shape, non-finite) raises
     ``ValueError`` at reset (probed over the episode) or at the step that meets it; the
     episode is then over (step() raises ``RuntimeError`` until reset).
@@ -189,7 +192,9 @@ class ODQuadEnv(gym.Env):
     "end": ...}, "servo": {"joint": "beta", "stuck": True, "angle": 0.05, "start": ...},
     "heavy_object": {"mass": 1.8}}``, ``mismatch`` dict of the episode's plant (see below).
 
-    **Arguments.** ``task``: "hover" | "track" | "grasp_transport" (set by the registry);
+    **Arguments.** ``task``: "hover" | "track" | "grasp_transport" (set by the registry;
+    ``env_id``, also set by the registry, is the id made, whose task and time limit the
+    ``task`` and ``action_mode`` must fit; None when the env is made directly);
     ``action_mode``: "residual" | "full"; ``trajectory``: None (the task draws one) or any
     callable ``t -> (p_d, v_d, a_d, phi_d, phid_d, phidd_d)`` of (3,) arrays, validated at
     reset and at every use (``ValueError``, see above); ``render_mode``: None |
@@ -235,10 +240,12 @@ class ODQuadEnv(gym.Env):
         action_mode: str = "residual",
         trajectory=None,
         render_mode: str | None = None,
+        env_id: str | None = None,
         **overrides: Any,
     ) -> None:
         if task not in TASKS:
             raise ValueError(f"task: {task!r} is not one of {sorted(TASKS)}")
+        check_task_of_id(env_id, task, action_mode)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']} or None")
         if trajectory is not None and not callable(trajectory):
@@ -276,6 +283,7 @@ class ODQuadEnv(gym.Env):
         self.control_steps_per_action = CONTROL_RATE_HZ // self.policy_rate_hz
         self.episode_duration = self.task.duration(self.config)
         self.max_episode_steps = max(1, round(self.episode_duration * self.policy_rate_hz))
+        check_mode_of_id(env_id, action_mode, self.max_episode_steps, self.policy_rate_hz)
         self.metadata = {**type(self).metadata, "render_fps": self.policy_rate_hz}
         self._hover_command = self.params.hover_command
         # what the observation and info hold between steps (step_kernel.HELD); a vector env
