@@ -132,12 +132,23 @@ def env_id(key: str, value: Any) -> str:
     return value
 
 
+# gym.make arguments that are not env config keys: the run config's own key sets each
+# (an override of them would switch the task or the mode under the id's time limit)
+RESERVED_OVERRIDES = {"task": "env_id", "env_id": "env_id", "action_mode": "action_mode",
+                      "max_episode_steps": "max_episode_steps"}
+
+
 def env_overrides(key: str, value: Any) -> dict:
     if value is None:
         return {}
     if not isinstance(value, Mapping):
         raise ValueError(f"{key}: expected a mapping of env config keys, got {quote(value)}")
-    return {str(k): v for k, v in value.items()}
+    overrides = {str(k): v for k, v in value.items()}
+    for name, owner in RESERVED_OVERRIDES.items():
+        if name in overrides:
+            raise ValueError(f"{key}.{name}: {quote(overrides[name])} is not an env config key; "
+                             f"the run's {owner} sets it (one id per task and action mode)")
+    return overrides
 
 
 # ------------------------------------------------------------------ schema

@@ -73,9 +73,10 @@ import numpy as np
 from agents import run_folder as rf
 from agents.baseline import BaselineAgent
 from agents.config import MAX_EPISODE_STEPS, MAX_SEED
+from agents.config import env_id as check_env_id
 from odquad_gym.cli import ArgumentParser, fail, float_in, int_in, output_dir
 from odquad_gym.config import as_float, as_int, parse_yaml, printable, quote
-from odquad_gym.outputs import timestamped
+from odquad_gym.outputs import check_writable, timestamped
 
 ANALYTIC = "analytic"
 ANALYTIC_NO_COMP = "analytic_no_comp"
@@ -403,7 +404,8 @@ def compare(
     ``reward`` ("run" or "env") picks the one reward all rows are scored with (module docstring).
 
     Returns the ``comparison.json`` content. Raises :class:`~agents.run_folder.RunFolderError`
-    (a ``ValueError``) for a missing, corrupt or incompatible run before any episode runs.
+    (a ``ValueError``) for a missing, corrupt or incompatible run, a run of another task than
+    ``env_id``'s, and a ValueError for an ``out`` that cannot be written, before any episode runs.
     Nothing is unpickled unless ``trust_pickle`` (see :func:`agents.run_folder.load_run`).
     """
     stream = sys.stdout if stream is None else stream  # resolved per call: sys.stdout may be replaced
@@ -413,12 +415,16 @@ def compare(
     if vec_env not in EVAL_VEC_ENVS:
         raise ValueError(f"vec_env: {quote(vec_env)} is not one of {list(EVAL_VEC_ENVS)}")
     skip_seconds = as_float("skip_seconds", skip_seconds, 0.0)
+    if out is not None:
+        check_writable(out)  # before the episodes: a bad ODQUAD_OUTPUT_DIR or --out fails at once, not at the end
     manifests = [rf.read_manifest(path) for path in runs]
     if env_id is None:
         ids = sorted({m["env_id"] for m in manifests})
         if len(ids) > 1:
             raise ValueError(f"the runs were trained on different envs {ids}: pass --env")
-        env_id = ids[0] if ids else "ODQuad-GraspTransport-v0"
+        env_id = check_env_id(f"{rf.MANIFEST_FILE} env_id", ids[0]) if ids else "ODQuad-GraspTransport-v0"
+    else:
+        env_id = check_env_id("env_id", env_id)
     rf.env_version(env_id)
     reward_overrides, reward_text = shared_reward(manifests, scenario, reward)
 

@@ -57,8 +57,10 @@ def make_env(
     """``gym.make`` with the run's settings (``env_id``'s id for ``action_mode``:
     ``odquad_gym.env_id_for_mode``); a bad override is a ValueError naming ``env_overrides``."""
     import odquad_gym  # registers the ids
+    from agents.config import env_overrides
 
-    kwargs: dict[str, Any] = {"action_mode": action_mode, **dict(overrides or {})}
+    # run.json's overrides, a CLI's --override: never the task or the mode (env_id and action_mode say them)
+    kwargs: dict[str, Any] = {"action_mode": action_mode, **env_overrides("env_overrides", overrides)}
     if max_episode_steps is not None:
         kwargs["max_episode_steps"] = int(max_episode_steps)
     from odquad_gym.envs.odquad_env import short_time_limit

@@ -63,6 +63,7 @@ from typing import Any, Self
 
 import numpy as np
 
+import odquad_gym
 from odquad_gym.config import quote, read_json, read_text
 
 MODEL_FILE = "model.zip"
@@ -674,6 +675,8 @@ def check_compatible(manifest: dict[str, Any], env, env_id: str, where: str) -> 
     problems = []
     if manifest["env_version"] != env_version(env_id):
         problems.append(f"env version {manifest['env_version']} (trained on {manifest['env_id']}) != {env_id}")
+    elif (trained := _task_of(manifest["env_id"])) != (task := _task_of(env_id)):
+        problems.append(f"task {trained or 'unknown'} (trained on {manifest['env_id']}) != {task} ({env_id})")
     current = env_signature(env)
     saved = manifest["signature"]
     for key in ("observation", "action", "action_mode"):
@@ -699,6 +702,23 @@ def check_compatible(manifest: dict[str, Any], env, env_id: str, where: str) -> 
             f"{where}: trained at {saved.get('policy_rate_hz')} Hz, evaluated at {current['policy_rate_hz']} Hz"
         )
     return warnings
+
+
+def _task_of(env_id: str) -> str | None:
+    """The task of an ODQuad id (``ODQuad-Hover-Full-v0``: hover), None for any other id."""
+    try:
+        return odquad_gym.id_task_and_mode(env_id)[0]
+    except ValueError:
+        return None
+
+
+def check_config_matches(config: Mapping[str, Any], manifest: Mapping[str, Any], where: str) -> None:
+    """RunFolderError unless the folder's config.yaml and run.json name the same env and action mode."""
+    ours = (config["env_id"], config["action_mode"])
+    theirs = (manifest["env_id"], manifest["action_mode"])
+    if ours != theirs:
+        raise RunFolderError(f"{where}: {CONFIG_FILE} ({ours[0]}, {ours[1]}) and {MANIFEST_FILE} "
+                             f"({theirs[0]}, {theirs[1]}) disagree on the env or the action mode")
 
 
 def describe_layout(observation: Any) -> str:
@@ -752,6 +772,7 @@ def load_run(
         config = load_config(folder / CONFIG_FILE)
     except ValueError as error:
         raise RunFolderError(f"{where}: {CONFIG_FILE}: {error}") from None
+    check_config_matches(config, manifest, where)  # the policy is built from config.yaml
     model = _policy_from_config(config, state, env, where)
     vec_normalize = None
     if needs_stats:

@@ -371,8 +371,7 @@ def _prepare_resume(path: Path, overrides, trust_pickle: bool) -> Prepared:
             raise rf.RunFolderError(f"{where} has no {rf.CONFIG_FILE}: nothing to resume")
         config = load_config(path / rf.CONFIG_FILE, overrides)
         _check_device(config["device"])
-        if config["env_id"] != manifest["env_id"] or config["action_mode"] != manifest["action_mode"]:
-            raise rf.RunFolderError(f"{where}: config.yaml and run.json disagree on env/action mode")
+        rf.check_config_matches(config, manifest, where)
         _, hover, probe = _probe(config)
         try:
             rf.check_compatible(manifest, probe, config["env_id"], where)

@@ -69,7 +69,8 @@ def env_id_for_mode(env_id: str, action_mode: str) -> str:
     return env_id
 
 
-def _id_task_and_mode(env_id: str) -> tuple[str, str]:
+def id_task_and_mode(env_id: str) -> tuple[str, str]:
+    """(task, action mode) of a registered ODQuad id; ValueError naming ``env_id`` for any other."""
     if not isinstance(env_id, str):
         raise ValueError(f"env_id: expected a registered ODQuad id, got {type(env_id).__name__}")
     if env_id in ENVIRONMENTS:
@@ -85,7 +86,7 @@ def check_task_of_id(env_id: str | None, task: str, action_mode: str) -> None:
     made without the registry, nothing to check."""
     if env_id is None:
         return
-    own_task, _ = _id_task_and_mode(env_id)
+    own_task, _ = id_task_and_mode(env_id)
     if task != own_task:
         task_id = next((id_ for id_, (name, _) in ENVIRONMENTS.items() if name == task), None)
         use = "" if task_id is None else f"; for {task!r} make {env_id_for_mode(task_id, action_mode)}"
@@ -100,7 +101,7 @@ def check_mode_of_id(env_id: str | None, action_mode: str, episode_steps: int, p
     the override is allowed."""
     if env_id is None:
         return
-    _, own_mode = _id_task_and_mode(env_id)
+    _, own_mode = id_task_and_mode(env_id)
     limit = registry[env_id].max_episode_steps
     if action_mode == own_mode or limit is None or limit >= episode_steps:
         return
@@ -128,5 +129,5 @@ for _env_id, (_task, _duration) in ENVIRONMENTS.items():
 
 __all__ = [
     "ENVIRONMENTS", "FULL_ACTION_ENVIRONMENTS", "POLICY_RATE_HZ", "check_mode_of_id", "check_task_of_id",
-    "env_id_for_mode", "full_action_id",
+    "env_id_for_mode", "full_action_id", "id_task_and_mode",
 ]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import datetime as _dt
 import os
+import tempfile
 from pathlib import Path
 
 OUTPUT_DIR_ENV = "ODQUAD_OUTPUT_DIR"
@@ -29,4 +30,30 @@ def timestamped(name: str, suffix: str = "") -> Path:
     return output_root() / f"{name}-{_dt.datetime.now().strftime(TIMESTAMP_FORMAT)}{suffix}"
 
 
-__all__ = ["DEFAULT_OUTPUT_DIR", "OUTPUT_DIR_ENV", "output_root", "timestamped"]
+def check_writable(folder: str | os.PathLike) -> None:
+    """ValueError (one line, naming the folder) unless ``folder`` can be created and written into.
+
+    For a command to check its output before it works for minutes: the folders it lacks are made
+    and a file is written and removed, then the folders it made are removed again, so that a
+    command which fails later leaves nothing behind."""
+    folder = Path(folder)
+    made: list[Path] = []
+    try:
+        for candidate in reversed((folder, *folder.parents)):
+            if not candidate.exists():
+                candidate.mkdir()
+                made.append(candidate)
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as error:
+        raise ValueError(f"output folder {str(folder)!r} cannot be written "
+                         f"({error.strerror or error}{f': {error.filename}' if error.filename else ''})") from None
+    finally:
+        for candidate in reversed(made):
+            try:
+                candidate.rmdir()
+            except OSError:
+                pass
+
+
+__all__ = ["DEFAULT_OUTPUT_DIR", "OUTPUT_DIR_ENV", "check_writable", "output_root", "timestamped"]

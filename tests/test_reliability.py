@@ -694,3 +694,72 @@ def test_a_task_override_other_than_the_ids_is_refused(env_id, task, use):
     with pytest.raises(ValueError, match=rf"task: .* make {use}"):
         gym.make_vec(env_id, num_envs=2, task=task)
     gym.make(env_id, task=gym.spec(env_id).kwargs["task"]).close()  # the id's own task, as given by the registry
+
+
+# ------------------------------------------------------------------ minors: a run evaluated on the env it names
+def evaluate_cli(argv, tmp_path, capsys) -> tuple[int, str]:
+    from agents.evaluate import main as evaluate_main
+
+    code = cli_exit(evaluate_main, [*argv, "--episodes", "1", "--no-plots", "--out", str(tmp_path / "out")])
+    return code, (one_line_error(capsys) if code else "")
+
+
+def rewrite_manifest(run_dir: Path, **changes) -> None:
+    (run_dir / rf.MANIFEST_FILE).write_text(json.dumps({**manifest(run_dir), **changes}))
+
+
+def test_a_run_is_evaluated_only_on_its_own_task(evaluated_run, tmp_path, capsys):
+    code, line = evaluate_cli(["--runs", str(evaluated_run), "--env", "ODQuad-Track-v0"], tmp_path, capsys)
+    assert code == 2 and "task hover (trained on ODQuad-Hover-v0) != track (ODQuad-Track-v0)" in line  # ran before
+    other = copy_of(evaluated_run, tmp_path / "other")
+    rewrite_manifest(other, env_id="CartPole-v0")  # a traceback from gym.make before
+    code, line = evaluate_cli(["--runs", str(other)], tmp_path, capsys)
+    assert code == 2 and "run.json env_id: 'CartPole-v0' is not an ODQuad environment" in line
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_env_overrides_task_is_refused(evaluated_run, tmp_path, capsys):
+    from agents.config import load_config
+
+    with pytest.raises(ValueError, match=r"env_overrides\.task: 'track' is not an env config key; the run's env_id"):
+        load_config(write_config(tmp_path, env_overrides={"task": "track"}))  # trained on Track under Hover's limit
+    with pytest.raises(ValueError, match=r"env_overrides\.action_mode"):
+        load_config(write_config(tmp_path, env_overrides={"action_mode": "full"}))  # won over action_mode
+    run_dir = copy_of(evaluated_run, tmp_path / "run")
+    rewrite_manifest(run_dir, env_overrides={**manifest(run_dir)["env_overrides"], "task": "track"})
+    code, line = evaluate_cli(["--runs", str(run_dir)], tmp_path, capsys)
+    assert code == 2 and "env_overrides.task" in line
+    code, line = evaluate_cli(["--runs", str(evaluated_run), "--override", "task=track"], tmp_path, capsys)
+    assert code == 2 and "env_overrides.task" in line
+
+
+def test_a_config_yaml_naming_another_env_than_run_json_is_refused(evaluated_run, tmp_path, capsys):
+    run_dir = copy_of(evaluated_run, tmp_path / "run")
+    config = run_dir / rf.CONFIG_FILE
+    config.write_text(config.read_text().replace("env_id: ODQuad-Hover-v0", "env_id: ODQuad-Track-v0"))
+    code, line = evaluate_cli(["--runs", str(run_dir)], tmp_path, capsys)  # evaluated without a word before
+    assert code == 2
+    assert "config.yaml (ODQuad-Track-v0, residual) and run.json (ODQuad-Hover-v0, residual) disagree" in line
+
+
+@pytest.mark.parametrize("bad", ["file/below", "readonly/sub"])
+def test_evaluate_checks_its_output_folder_before_running(evaluated_run, tmp_path, capsys, monkeypatch, bad):
+    import time
+
+    from agents import evaluate
+
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "readonly").mkdir()
+    if bad.startswith("readonly"):
+        (tmp_path / "readonly").chmod(0o500)
+        if os.access(tmp_path / "readonly", os.W_OK):  # root writes anywhere: a read-only place instead
+            bad = "/proc/odquad-out"
+    monkeypatch.setenv("ODQUAD_OUTPUT_DIR", str(tmp_path / bad))
+    ran = []
+    monkeypatch.setattr(evaluate, "evaluate_agent_batched", lambda *args, **kwargs: ran.append(1) or [])
+    start = time.perf_counter()
+    code = cli_exit(evaluate.main, ["--runs", str(evaluated_run), "--episodes", "1", "--no-plots"])
+    assert code == 2 and not ran and time.perf_counter() - start < 30  # every episode ran, then it failed, before
+    assert "cannot be written" in one_line_error(capsys)
+    assert not (tmp_path / "readonly" / "sub").exists()
+    (tmp_path / "readonly").chmod(0o700)
