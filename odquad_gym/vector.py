@@ -24,6 +24,9 @@ the same states, rewards, termination steps and reasons (``tests/test_vector.py`
 
 **Seeds.** ``reset(seed=s)`` seeds env e with ``s + e`` (a list gives one seed per env),
 as Gymnasium's ``SyncVectorEnv`` does; an autoreset continues each env's own generator.
+A seed is None or a non-negative integer (numpy integers too): a float, a bool or a string
+is a ``ValueError`` naming ``seed``. ``options["reset_mask"]`` is a numpy bool array of
+shape (N,) (Gymnasium's rule), anything else (ints, strings, NaN) a ``ValueError``.
 
 **Time limit.** Each env truncates after ``max_episode_steps`` steps (the registry's,
 passed by ``gym.make_vec``, as ``TimeLimit`` does: also on a terminating last step) and
