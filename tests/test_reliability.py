@@ -598,3 +598,168 @@ def test_tables_show_no_nan_and_no_raw_pipes_newlines_or_escapes():
     text = format_sweep_table({"sweep": "s\x1b", "episodes": 2, "seed": 0, "configs": {name: row}})
     assert "nan" not in text and "\x1b" not in text and len(text.splitlines()) == 4
     assert "\n" not in _short("run\nwith\x1b[2J") and "\x1b" not in _short("x\x1b[2J")
+
+
+# ------------------------------------------------------------------ minors: env arguments refused where they are given
+def test_a_zero_rotor_time_constant_is_refused_at_validation():
+    import gymnasium as gym
+
+    import odquad_gym  # noqa: F401  (registers the ids)
+    from odquad_gym.mismatch import model_mismatch
+
+    block = {**gym.make("ODQuad-Hover-v0").unwrapped.config["model_mismatch"].ranges, "enabled": True,
+             "com_offset_max": 0.0}
+    for bad in ([0.0, 0.0], [0.0, 0.02]):  # passed validation and failed at reset before
+        with pytest.raises(ValueError, match=r"model_mismatch\.rotor_time_constant: .* outside the allowed range \(0"):
+            model_mismatch("model_mismatch", {**block, "rotor_time_constant": bad})
+        with pytest.raises(ValueError, match=r"model_mismatch\.rotor_time_constant"):
+            gym.make("ODQuad-Hover-v0", model_mismatch={"enabled": True, "rotor_time_constant": bad})
+    assert model_mismatch("model_mismatch", {**block, "rotor_time_constant": [1e-3, 0.02]}).enabled
+
+
+@pytest.fixture(scope="module")
+def hover_envs():
+    import gymnasium as gym
+
+    import odquad_gym  # noqa: F401
+
+    single, vector = gym.make("ODQuad-Hover-v0", episode_duration=0.1), gym.make_vec("ODQuad-Hover-v0", num_envs=3)
+    yield single, vector
+    single.close()
+    vector.close()
+
+
+@pytest.mark.parametrize("mask", [np.array([1, 0, 1]), np.array(["a", "", "b"]), np.array([np.nan, 0.0, 1.0]),
+                                  [True, False, True], np.ones(2, dtype=bool), np.ones((3, 1), dtype=bool)],
+                         ids=["ints", "strings", "nan", "list", "short", "2d"])
+def test_the_vector_reset_mask_is_a_bool_array_of_one_entry_per_env(hover_envs, mask):
+    _, vector = hover_envs
+    with pytest.raises(ValueError, match="reset_mask"):  # ints, strings and NaN were cast to bool before
+        vector.reset(options={"reset_mask": mask})
+    vector.reset(seed=0)
+    vector.reset(options={"reset_mask": np.array([False, True, False])})
+
+
+@pytest.mark.parametrize("seed", [1.5, True, "abcd", -1, np.float64(2.0)])
+def test_a_seed_that_is_not_an_integer_is_refused(hover_envs, seed):
+    single, vector = hover_envs
+    with pytest.raises(ValueError, match="seed"):  # gymnasium.error.Error, or True taken as 1, before
+        single.reset(seed=seed)
+    with pytest.raises(ValueError, match="seed"):
+        vector.reset(seed=seed)
+    with pytest.raises(ValueError, match=r"seed\[1\]"):
+        vector.reset(seed=[0, seed, 2])
+
+
+def test_none_and_integer_seeds_still_reset(hover_envs):
+    single, vector = hover_envs
+    first, _ = single.reset(seed=np.int64(7))  # a numpy integer was refused by gymnasium's seeding before
+    assert np.array_equal(first, single.reset(seed=7)[0])
+    single.reset(seed=None)
+    batch, _ = vector.reset(seed=np.int64(7))
+    assert np.array_equal(batch, vector.reset(seed=[7, 8, 9])[0])
+    assert np.array_equal(batch, vector.reset(seed=np.arange(7, 10))[0])
+    vector.reset(seed=[None, 1, None])
+    vector.reset()
+
+
+def test_full_actions_on_a_residual_id_whose_limit_ends_the_episode_early_are_refused():
+    import gymnasium as gym
+
+    import odquad_gym  # noqa: F401
+
+    full_id = r"make ODQuad-Hover-Full-v0"
+    with pytest.raises(ValueError, match=rf"action_mode: 'full' on ODQuad-Hover-v0 .* after 1 s of its 10 s.*{full_id}"):
+        gym.make("ODQuad-Hover-v0", action_mode="full")  # truncated silently at 1 s before
+    with pytest.raises(ValueError, match=full_id):
+        gym.make_vec("ODQuad-Hover-v0", num_envs=2, action_mode="full")  # a warning before
+    # within the id's limit the override is no truncation, and the Full id with residual
+    # actions keeps its 10 s (its 5000 steps are more than the residual episode's 500)
+    assert gym.make("ODQuad-Hover-v0", action_mode="full", episode_duration=1.0).unwrapped.max_episode_steps == 500
+    env = gym.make("ODQuad-Hover-Full-v0", action_mode="residual")
+    assert env.unwrapped.max_episode_steps == 500 <= env.spec.max_episode_steps
+    with pytest.raises(ValueError, match=r"make ODQuad-Hover-v0 with max_episode_steps=10000"):
+        gym.make("ODQuad-Hover-Full-v0", action_mode="residual", episode_duration=200.0)
+
+
+@pytest.mark.parametrize("env_id, task, use", [("ODQuad-Hover-v0", "grasp_transport", "ODQuad-GraspTransport-v0"),
+                                               ("ODQuad-Track-Full-v0", "hover", "ODQuad-Hover-Full-v0")])
+def test_a_task_override_other_than_the_ids_is_refused(env_id, task, use):
+    import gymnasium as gym
+
+    import odquad_gym  # noqa: F401
+
+    with pytest.raises(ValueError, match=rf"task: {env_id} is the .* task.* make {use}"):
+        gym.make(env_id, task=task)  # ran under the other id's time limit before
+    with pytest.raises(ValueError, match=rf"task: .* make {use}"):
+        gym.make_vec(env_id, num_envs=2, task=task)
+    gym.make(env_id, task=gym.spec(env_id).kwargs["task"]).close()  # the id's own task, as given by the registry
+
+
+# ------------------------------------------------------------------ minors: a run evaluated on the env it names
+def evaluate_cli(argv, tmp_path, capsys) -> tuple[int, str]:
+    from agents.evaluate import main as evaluate_main
+
+    code = cli_exit(evaluate_main, [*argv, "--episodes", "1", "--no-plots", "--out", str(tmp_path / "out")])
+    return code, (one_line_error(capsys) if code else "")
+
+
+def rewrite_manifest(run_dir: Path, **changes) -> None:
+    (run_dir / rf.MANIFEST_FILE).write_text(json.dumps({**manifest(run_dir), **changes}))
+
+
+def test_a_run_is_evaluated_only_on_its_own_task(evaluated_run, tmp_path, capsys):
+    code, line = evaluate_cli(["--runs", str(evaluated_run), "--env", "ODQuad-Track-v0"], tmp_path, capsys)
+    assert code == 2 and "task hover (trained on ODQuad-Hover-v0) != track (ODQuad-Track-v0)" in line  # ran before
+    other = copy_of(evaluated_run, tmp_path / "other")
+    rewrite_manifest(other, env_id="CartPole-v0")  # a traceback from gym.make before
+    code, line = evaluate_cli(["--runs", str(other)], tmp_path, capsys)
+    assert code == 2 and "run.json env_id: 'CartPole-v0' is not an ODQuad environment" in line
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_env_overrides_task_is_refused(evaluated_run, tmp_path, capsys):
+    from agents.config import load_config
+
+    with pytest.raises(ValueError, match=r"env_overrides\.task: 'track' is not an env config key; the run's env_id"):
+        load_config(write_config(tmp_path, env_overrides={"task": "track"}))  # trained on Track under Hover's limit
+    with pytest.raises(ValueError, match=r"env_overrides\.action_mode"):
+        load_config(write_config(tmp_path, env_overrides={"action_mode": "full"}))  # won over action_mode
+    run_dir = copy_of(evaluated_run, tmp_path / "run")
+    rewrite_manifest(run_dir, env_overrides={**manifest(run_dir)["env_overrides"], "task": "track"})
+    code, line = evaluate_cli(["--runs", str(run_dir)], tmp_path, capsys)
+    assert code == 2 and "env_overrides.task" in line
+    code, line = evaluate_cli(["--runs", str(evaluated_run), "--override", "task=track"], tmp_path, capsys)
+    assert code == 2 and "env_overrides.task" in line
+
+
+def test_a_config_yaml_naming_another_env_than_run_json_is_refused(evaluated_run, tmp_path, capsys):
+    run_dir = copy_of(evaluated_run, tmp_path / "run")
+    config = run_dir / rf.CONFIG_FILE
+    config.write_text(config.read_text().replace("env_id: ODQuad-Hover-v0", "env_id: ODQuad-Track-v0"))
+    code, line = evaluate_cli(["--runs", str(run_dir)], tmp_path, capsys)  # evaluated without a word before
+    assert code == 2
+    assert "config.yaml (ODQuad-Track-v0, residual) and run.json (ODQuad-Hover-v0, residual) disagree" in line
+
+
+@pytest.mark.parametrize("bad", ["file/below", "readonly/sub"])
+def test_evaluate_checks_its_output_folder_before_running(evaluated_run, tmp_path, capsys, monkeypatch, bad):
+    import time
+
+    from agents import evaluate
+
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "readonly").mkdir()
+    if bad.startswith("readonly"):
+        (tmp_path / "readonly").chmod(0o500)
+        if os.access(tmp_path / "readonly", os.W_OK):  # root writes anywhere: a read-only place instead
+            bad = "/proc/odquad-out"
+    monkeypatch.setenv("ODQUAD_OUTPUT_DIR", str(tmp_path / bad))
+    ran = []
+    monkeypatch.setattr(evaluate, "evaluate_agent_batched", lambda *args, **kwargs: ran.append(1) or [])
+    start = time.perf_counter()
+    code = cli_exit(evaluate.main, ["--runs", str(evaluated_run), "--episodes", "1", "--no-plots"])
+    assert code == 2 and not ran and time.perf_counter() - start < 30  # every episode ran, then it failed, before
+    assert "cannot be written" in one_line_error(capsys)
+    assert not (tmp_path / "readonly" / "sub").exists()
+    (tmp_path / "readonly").chmod(0o700)
