@@ -16,7 +16,7 @@ servo            one gimbal servo (alpha or beta) is either  ``fault_servo_proba
                  (keeps a fraction of its torque)            ``fault_servo_start_range`` (s)
 heavy_object     the object's mass is drawn from             ``fault_object_probability``,
                  ``fault_object_mass_range`` instead of      ``fault_object_mass_range`` (kg, up to
-                 ``object_mass_range`` (grasp task only)     the thrust limit)
+                 ``object_mass_range`` (grasp task only)     the carried limit, 1.25 kg)
 gust             (already part of the wind model,            ``gust_probability``,
                  ``odquad_gym.tasks.base.WindProfile``)      ``gust_force_max`` (<= 20 N),
                                                              ``gust_duration`` (s)
@@ -38,14 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from odquad_gym.params import ODQuadParams
-
 SERVO_JOINTS = ("alpha", "beta")
-
-
-def payload_limit(params: ODQuadParams) -> float:
-    """Heaviest object (kg) the rotors can hold at full thrust, level: 4 sigma_max / g - m_vehicle."""
-    return 4.0 * params.max_thrust / params.gravity - params.total_mass
 
 
 @dataclass(frozen=True)

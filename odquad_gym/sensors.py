@@ -4,7 +4,9 @@
 - platform orientation: IMU/mocap attitude, white noise ``attitude_std`` on each RPY
   angle (paper: 1e-2 rad);
 - platform linear velocity: a state estimator's output, modelled as the true velocity
-  plus white noise ``linear_velocity_std``;
+  plus white noise ``linear_velocity_std``; or, with ``mocap_velocity_cutoff_hz`` > 0,
+  derived from the motion capture as the paper's joint rates are from the encoders: a
+  first-order filtered finite difference of the measured (noisy, late) positions;
 - platform angular velocity: a gyro (true body rate plus white noise
   ``angular_velocity_std``), converted to RPY rates with T(phi0)^-1 at the measured
   attitude;
@@ -46,6 +48,7 @@ MAX_NOISE_LEVEL = 1e3
 MAX_POSE_LATENCY = 0.05  # s: 50 samples at 1 kHz, beyond the 0-20 ms of motion-capture systems
 FIELD_LIMITS = {
     "joint_rate_cutoff_hz": np.inf,  # no overflow; SensorModel users bound it by their sample rate
+    "mocap_velocity_cutoff_hz": np.inf,
     "pose_latency": MAX_POSE_LATENCY,
 }
 
@@ -62,6 +65,9 @@ class SensorNoise:
     outlier_probability: float = 0.0  # 1, per sample: one position axis is off by the magnitude
     outlier_magnitude: float = 0.1  # m
     pose_latency: float = 0.0  # s, motion-capture delay of position, attitude and linear velocity
+    # Hz; > 0: linear velocity = first-order filtered differences of the measured positions with this
+    # cut-off (linear_velocity_std then unused); 0: an estimator's output, true + linear_velocity_std
+    mocap_velocity_cutoff_hz: float = 0.0
 
     def __post_init__(self) -> None:
         for item in fields(self):
@@ -69,6 +75,10 @@ class SensorNoise:
             high = FIELD_LIMITS.get(item.name, 1.0 if item.name.endswith("_probability") else MAX_NOISE_LEVEL)
             value = as_float(item.name, getattr(self, item.name), low=0.0, low_open=low_open, high=high)
             object.__setattr__(self, item.name, value)
+
+    @property
+    def velocity_from_mocap(self) -> bool:
+        return self.mocap_velocity_cutoff_hz > 0.0
 
     @property
     def has_faults(self) -> bool:
@@ -122,7 +132,9 @@ class SensorModel:
         self.set_noise(noise)
         self._previous_joints: np.ndarray | None = None
         self._previous_pose: np.ndarray | None = None
+        self._previous_position: np.ndarray | None = None
         self._joint_rate = np.zeros(2)
+        self._velocity = np.zeros(3)
         self._history: deque[np.ndarray] = deque()
 
     def reseed(self, seed: int) -> None:
@@ -132,15 +144,21 @@ class SensorModel:
 
     def set_noise(self, noise: SensorNoise) -> None:
         self.noise = noise
-        tau = 1.0 / (2.0 * np.pi * noise.joint_rate_cutoff_hz)
-        # exact discretization of a first-order low-pass of the finite difference
-        self.rate_blend = 1.0 - np.exp(-self.sample_period / tau)
+        self.rate_blend = self.difference_blend(noise.joint_rate_cutoff_hz)
+        self.velocity_blend = self.difference_blend(noise.mocap_velocity_cutoff_hz) if noise.velocity_from_mocap else 0.0
         self.latency_samples = noise.latency_samples(self.sample_period)
+
+    def difference_blend(self, cutoff_hz: float) -> float:
+        """Blend of the exact discretization of a first-order low-pass (cut-off in Hz) of a finite difference."""
+        tau = 1.0 / (2.0 * np.pi * cutoff_hz)
+        return 1.0 - np.exp(-self.sample_period / tau)
 
     def reset(self, q: np.ndarray, qd: np.ndarray) -> Measurement:
         self._previous_joints = None
         self._previous_pose = None
+        self._previous_position = None
         self._joint_rate = np.array(qd[6:8], dtype=float)
+        self._velocity = np.array(qd[0:3], dtype=float)
         self._history = deque(maxlen=self.latency_samples + 1)
         return self.measure(q, qd)
 
@@ -170,7 +188,13 @@ class SensorModel:
                 q_meas[0:6] = self._previous_pose
             self._previous_pose = q_meas[0:6].copy()
         qd_meas = np.empty(8)
-        qd_meas[0:3] = pose[6:9] + n.linear_velocity_std * rng.standard_normal(3)
+        qd_meas[0:3] = pose[6:9] + n.linear_velocity_std * rng.standard_normal(3)  # drawn either way: one stream
+        if n.velocity_from_mocap:
+            if self._previous_position is not None:
+                difference = (q_meas[0:3] - self._previous_position) / self.sample_period
+                self._velocity = self._velocity + self.velocity_blend * (difference - self._velocity)
+            self._previous_position = q_meas[0:3].copy()
+            qd_meas[0:3] = self._velocity
         body_rate = body_rate_matrix(q[3:6]) @ qd[3:6] + n.angular_velocity_std * rng.standard_normal(3)
         # the gyro measures body rates; RPY rates follow from the *measured* attitude
         world_rate = rpy_to_matrix(q_meas[3:6]) @ body_rate

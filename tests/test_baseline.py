@@ -99,7 +99,7 @@ def test_linearization_is_stable_and_the_lead_gives_back_the_damping_the_rotor_l
         return min(m["damping"] for m in result["least_damped_modes"] if m["frequency_hz"] < VEHICLE_MODES_HZ)
 
     damping = {name: vehicle_damping(r) for name, r in (("with", with_lag), ("without", without_lag), ("former", former))}
-    assert damping["former"] < 0.25 < 0.3 < damping["with"] and damping["without"] > 0.3, damping
+    assert damping["former"] < 0.25 and damping["with"] > 0.3 and damping["without"] > 0.3, damping
 
 
 def test_a_smooth_pitched_user_reference_holds_where_the_clip_lost_it():

@@ -112,6 +112,7 @@ SWITCHES = {
     "sensor_faults": {"noise": SensorNoise(dropout_probability=0.3, outlier_probability=0.05, outlier_magnitude=0.05),
                       "grasp": False},
     "pose_latency": {"noise": SensorNoise(pose_latency=0.013)},
+    "mocap_velocity": {"noise": SensorNoise(mocap_velocity_cutoff_hz=5.0, pose_latency=0.005)},
     "lag_lead_and_observer_delay_off": {"controller_config": ControllerConfig.default_with(
         {"rotor_lag_compensation": {"enabled": False}, "observer": {"translational_delay": 0.0}})},
 }

@@ -537,7 +537,6 @@ def test_a_config_named_dot_yaml_makes_no_hidden_run_folder():
 
 def test_sigterm_before_training_exits_with_a_line_and_leaves_no_temporary_files(tmp_path):
     import signal
-    import subprocess
     import time
 
     from tests.conftest import start_train_process

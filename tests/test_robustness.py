@@ -62,9 +62,10 @@ def test_mistyped_or_out_of_range_override_names_the_key_and_range(key, value, a
 
 
 @pytest.mark.parametrize("limit_key", ["object_mass_range", "fault_object_mass_range"])
-def test_object_mass_above_the_thrust_limit_is_refused(limit_key):
-    with pytest.raises(ValueError, match=rf"{limit_key}: .*allowed.*2.69"):
-        gym.make("ODQuad-GraspTransport-v0", **{limit_key: [1.0, 3.0]})
+def test_object_mass_above_the_carried_limit_is_refused(limit_key):
+    with pytest.raises(ValueError, match=rf"{limit_key}: .*allowed.*1.25"):
+        gym.make("ODQuad-GraspTransport-v0", **{limit_key: [1.0, 1.3]})
+    gym.make("ODQuad-GraspTransport-v0", **{limit_key: [1.25, 1.25]}).close()
 
 
 @pytest.mark.parametrize(
@@ -163,8 +164,8 @@ FAULT_CASES = {
                                             "fault_servo_strength_range": [0.05, 0.05],
                                             "fault_servo_start_range": [0.2, 0.2]}, "servo", 2.0),
     "gust_20N": ("ODQuad-Hover-v0", {"gust_probability": 1.0, "gust_force_max": 20.0, "gust_duration": 2.0}, "gust", 2.0),
-    "heavy_object_2.69kg": ("ODQuad-GraspTransport-v0", {"fault_object_probability": 1.0,
-                                                         "fault_object_mass_range": [2.69, 2.69]}, "heavy_object", 14.0),
+    "heavy_object_1.25kg": ("ODQuad-GraspTransport-v0", {"fault_object_probability": 1.0,
+                                                         "fault_object_mass_range": [1.25, 1.25]}, "heavy_object", 14.0),
 }
 
 

@@ -74,10 +74,10 @@ render_width: 480                        # px, at most 1280
 render_height: 360                       # px, at most 960
 render_camera: tracking                  # tracking (follows the vehicle) or fixed
 # --- task: grasp and transport
-object_mass_range: [0.2, 1.0]            # kg, object mass (solid-box inertia); high <= 2.69 (the thrust limit)
+object_mass_range: [0.2, 1.0]            # kg, object mass (solid-box inertia); high <= 1.25 (the carried limit, docs/payload)
 object_com_offset_max: [0.03, 0.03, 0.02]  # m, object CoM offset uniform in +-this (object frame)
 object_xy_max: 0.05                      # m, object position on the table shifted by up to this in x and y
 grasp_tolerance: 0.03                    # m, weld when the gripper is this close to the object's top
 grasp_earliest_before: 0.5               # s, grasp allowed from (trajectory grasp time - this) on
 fault_object_probability: 0.0            # 1, chance of a heavier-than-expected object (a fault, off by default)
-fault_object_mass_range: [1.0, 2.0]      # kg, the heavy object's mass; high <= 2.69 (4 x 12 N / g - 2.2 kg)
+fault_object_mass_range: [1.0, 1.25]     # kg, the heavy object's mass; high <= 1.25 (the carried limit, docs/payload)

@@ -55,6 +55,10 @@ LOOP_REGISTERS = (
     ("encoder last sample", kernels.S.PREVIOUS_JOINTS, 2),
     ("encoder rate filter", kernels.S.JOINT_RATE, 2),
 )
+MOCAP_VELOCITY_REGISTERS = (
+    ("mocap velocity: last position", kernels.S.PREVIOUS_POSITION, 3),
+    ("mocap velocity filter", kernels.S.MOCAP_VELOCITY, 3),
+)
 RELATIVE_STEP = 1e-6  # central-difference step per unit of the state's scale
 SETTLE_TOLERANCE = 1e-7  # largest state change over the last settling step that counts as trim
 TOP_MODES = 6
@@ -144,8 +148,15 @@ class LinearizedLoop:
         model = self.loop.plant.model
         dq = np.zeros(self.nv)
         mujoco.mj_differentiatePos(model, dq, 1.0, self._qpos0, data.qpos)
-        registers = [self.loop.state[offset : offset + size] for _, offset, size in LOOP_REGISTERS]
+        registers = [self.loop.state[offset : offset + size] for _, offset, size in self._registers()]
         return np.concatenate([dq, data.qvel, data.act, *registers, *[self.loop.state[i] for i in self._ring()]])
+
+    def _registers(self) -> tuple:
+        """LOOP_REGISTERS, and the motion-capture velocity filter where the sensor model uses it
+        (unused, its constant registers would add eigenvalues of exactly 1)."""
+        if self.loop.constants[kernels.K.VELOCITY_BLEND] == 0.0:
+            return LOOP_REGISTERS
+        return LOOP_REGISTERS + MOCAP_VELOCITY_REGISTERS
 
     def _ring(self) -> list[np.ndarray]:
         """State indices of the delay lines' newest samples, newest first (a ring's slots
@@ -168,7 +179,7 @@ class LinearizedLoop:
         data.qvel[:] = x[self.nv : 2 * self.nv]
         data.act[:] = x[2 * self.nv : 2 * self.nv + self.na]
         cursor = 2 * self.nv + self.na
-        for _, offset, size in LOOP_REGISTERS:
+        for _, offset, size in self._registers():
             self.loop.state[offset : offset + size] = x[cursor : cursor + size]
             cursor += size
         for indices in self._ring():
@@ -180,7 +191,7 @@ class LinearizedLoop:
         plant = [f"plant {kind} {c}" for kind in ("position", "velocity") for c in COORDINATES]
         plant += [f"plant rotor lag {i + 1}" for i in range(self.na)]
         loop = []
-        for name, _, size in LOOP_REGISTERS:
+        for name, _, size in self._registers():
             parts = COORDINATES if size == 8 else [str(i) for i in range(size)]
             loop += [f"{name} {part}" for part in parts]
         ring = [f"pose delay line {j} {i}" for j in range(self.latency_samples) for i in range(9)]

@@ -29,7 +29,6 @@ from odquad_gym.plant.plant import VEHICLE_BODIES
 from odquad_gym.tasks import TASKS
 from odquad_gym.trajectories import Hover
 
-
 # ``reset(seed=...)``: None or a non-negative integer (a numpy integer too), never a bool,
 # a float or a string (Gymnasium's seeding takes True as 1 and refuses numpy integers)
 SEED = optional(integer(0))
@@ -173,8 +172,8 @@ class ODQuadEnv(gym.Env):
     time (``fault_rotor_*``), a stuck or weak gimbal servo (``fault_servo_*``), a gust of up
     to ``gust_force_max`` N (<= 20 N, 0.9 x the vehicle's weight; ``gust_*``; the default
     randomization already has a gust of up to 1 N in half the episodes) and, for the
-    grasp task, a heavier-than-expected object up to the thrust limit, 2.69 kg
-    (``fault_object_*``); motion-capture dropout and position outliers per 1 kHz sample
+    grasp task, a heavier-than-expected object up to the carried limit, 1.25 kg
+    (``fault_object_*``; ``python -m odquad_gym.scenarios.payload`` measures it); motion-capture dropout and position outliers per 1 kHz sample
     (``sensor_noise: {dropout_probability, outlier_probability, outlier_magnitude}``,
     ``odquad_gym.sensors``). A fault is either survived or ends the episode through one of
     the reasons above.

@@ -284,6 +284,7 @@ class FastClosedLoop:
         self.grasp_time = None
         _, true_qd = self.plant.state()
         s[kernels.S.JOINT_RATE : kernels.S.JOINT_RATE + 2] = true_qd[6:8]
+        s[kernels.S.MOCAP_VELOCITY : kernels.S.MOCAP_VELOCITY + 3] = true_qd[0:3]
         kernels.measure(self._qpos, self._qvel, self._noise(1)[0], self.constants, s)
         return self.measurement
 

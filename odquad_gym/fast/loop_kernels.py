@@ -68,6 +68,8 @@ STATE = Layout("state", [
     Field("PREVIOUS_JOINTS", 2, "last encoder sample"),
     Field("JOINT_RATE", 2, "filtered joint rate"),
     Field("HAVE_PREVIOUS", 1, "1 once the encoder has a previous sample"),
+    Field("PREVIOUS_POSITION", 3, "last measured position, for the motion-capture velocity"),
+    Field("MOCAP_VELOCITY", 3, "filtered difference of the measured positions"),
     Field("JOINT_REFERENCE", 2, "filtered joint reference of the last step"),
     Field("JOINT_REFERENCE_RAW", 2, "unfiltered joint reference of the last step"),
     Field("FORCE_WORLD", 3, "f0 of the last step"),
@@ -123,6 +125,8 @@ CONSTANTS = Layout("constants", [
         p.sensor.noise.linear_velocity_std, p.sensor.noise.angular_velocity_std,
     ], "sensor"),
     Field("RATE_BLEND", 1, "encoder rate filter blend", lambda p: p.sensor.rate_blend, "sensor"),
+    Field("VELOCITY_BLEND", 1, "motion-capture velocity filter blend; 0: the estimator model",
+          lambda p: p.sensor.velocity_blend, "sensor"),
     Field("SAMPLE_PERIOD", 1, "s", lambda p: p.sensor.sample_period, "sensor"),
     Field("LOWER", 6, "actuator lower limits", lambda p: p.controller.params.actuator_lower),
     Field("UPPER", 6, "actuator upper limits", lambda p: p.controller.params.actuator_upper),
@@ -283,6 +287,16 @@ def measure(qpos, qvel, noise, constants, state):
         for i in range(6):
             state[S.PREVIOUS_POSE + i] = state[S.Q + i]
         state[S.HAVE_POSE] = 1.0
+
+    velocity_blend = constants[K.VELOCITY_BLEND]
+    if velocity_blend != 0.0:  # SensorModel's velocity from the motion capture
+        for i in range(3):
+            position = state[S.Q + i]
+            if state[S.HAVE_PREVIOUS] != 0.0:
+                difference = (position - state[S.PREVIOUS_POSITION + i]) / constants[K.SAMPLE_PERIOD]
+                state[S.MOCAP_VELOCITY + i] += velocity_blend * (difference - state[S.MOCAP_VELOCITY + i])
+            state[S.PREVIOUS_POSITION + i] = position
+            state[S.QD + i] = state[S.MOCAP_VELOCITY + i]
 
     # gyro: MuJoCo's qvel[3:6] is the platform-frame rate, the reference's E(q) qd
     b0 = qvel[3] + sw * noise[11]

@@ -16,6 +16,7 @@ from odquad_gym.config import parse_yaml
 from odquad_gym.control import ControllerConfig
 from odquad_gym.control.config import merge_settings
 from odquad_gym.rotations import wrap_angle
+from odquad_gym.sensors import SensorNoise
 
 SETTLE_TIME = 3.0  # s: metrics ignore the first seconds, the initial transient
 MAX_OVERRIDE_LENGTH = 200  # characters of one --controller KEY=VALUE
@@ -189,6 +190,9 @@ def base_parser(description: str, default_duration: float) -> argparse.ArgumentP
     parser.add_argument("--seeds", type=positive_int, default=10, help="number of noise seeds, from --seed on")
     parser.add_argument("--no-compensation", action="store_true", help="ablation: no wrench compensation")
     parser.add_argument("--no-figures", action="store_true", help="write metrics.json only")
+    parser.add_argument("--mocap-velocity", type=cli.float_in(0.0, 500.0), default=0.0, metavar="HZ",
+                        help="linear velocity from filtered differences of the motion-capture positions with this "
+                             "cut-off (sensor_noise.mocap_velocity_cutoff_hz); 0 (default): an estimator's output")
     add_controller_option(parser)
     parser.add_argument(
         "--reference-loop", action="store_true",
@@ -204,6 +208,11 @@ def parse_case_study(parser: argparse.ArgumentParser, argv: list[str] | None):
         return args, controller_config(args.controller)
     except ValueError as error:
         parser.error(str(error))
+
+
+def sensor_noise(args) -> SensorNoise:
+    """The case study's sensor model: the paper's noise, with the command line's velocity source."""
+    return SensorNoise(mocap_velocity_cutoff_hz=args.mocap_velocity)
 
 
 def fly_seeds(args, build, measure, plot_first) -> tuple[list[dict], float]:
@@ -229,6 +238,7 @@ def case_study_metrics(scenario: str, args, per_seed: list[dict], wall_s: float,
         "seeds": [run["seed"] for run in per_seed],
         "wrench_compensation": not args.no_compensation,
         "controller_overrides": merged_overrides(args.controller),
+        "mocap_velocity_cutoff_hz": args.mocap_velocity,
         "wall_time_s": wall_s,
         **extra,
         **aggregate([{k: v for k, v in run.items() if k != "seed"} for run in per_seed]),

@@ -60,8 +60,8 @@ CASES = (
     ("position outliers 1 % x 0.1 m", HOVER_TRACK, {"sensor_noise": {"outlier_probability": 0.01, "outlier_magnitude": 0.1}}, FROM_START),
     ("position outliers 5 % x 0.2 m", HOVER_TRACK, {"sensor_noise": {"outlier_probability": 0.05, "outlier_magnitude": 0.2}}, FROM_START),
     ("sensor noise x 3", HOVER_TRACK, {"sensor_noise_scale_range": [3.0, 3.0]}, FROM_START),
-    ("object 1.5 kg", GRASP, {"fault_object_probability": 1.0, "fault_object_mass_range": [1.5, 1.5]}, FROM_START),
-    ("object 2.2 kg", GRASP, {"fault_object_probability": 1.0, "fault_object_mass_range": [2.2, 2.2]}, FROM_START),
+    ("object 1.25 kg (the carried limit)", GRASP,
+     {"fault_object_probability": 1.0, "fault_object_mass_range": [1.25, 1.25]}, FROM_START),
     ("rotor -30 % while carrying", GRASP, _rotor(0.3, CARRY_ONSET_S), CARRY_ONSET_S),
     ("servo stuck while carrying", GRASP, _servo(stuck=True, start=CARRY_ONSET_S), CARRY_ONSET_S),
 )

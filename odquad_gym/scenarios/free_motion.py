@@ -21,6 +21,7 @@ from odquad_gym.scenarios.common import (
     plot_reference,
     plot_tracking_errors,
     print_summary,
+    sensor_noise,
     tracking_metrics,
     write_metrics,
 )
@@ -37,7 +38,7 @@ def main(argv: list[str] | None = None) -> dict:
     def build(seed: int):
         return build_loop(
             trajectory, seed, compensation=not args.no_compensation, scene=SceneGeometry(with_object=False),
-            fast=not args.reference_loop, controller_config=controller,
+            fast=not args.reference_loop, controller_config=controller, noise=sensor_noise(args),
         )
 
     def plot_first(log, seed: int) -> None:

@@ -36,9 +36,11 @@ from odquad_gym.scenarios.common import (
     plot_tracking_errors,
     plot_wrench,
     print_summary,
+    sensor_noise,
     tracking_metrics,
     write_metrics,
 )
+from odquad_gym.sensors import SensorNoise
 from odquad_gym.trajectories import grasp_transport_trajectory
 
 # magnitudes the paper reports for its own vehicle and path (not targets for this one)
@@ -55,7 +57,7 @@ Z_RECOVERY_WINDOW = 8.0  # s after the lift in which the z error must come back
 
 
 def build_case_study_loop(seed: int, compensation: bool = True, fast: bool = True, scene: SceneGeometry | None = None,
-                          controller: ControllerConfig | None = None):
+                          controller: ControllerConfig | None = None, noise: SensorNoise | None = None):
     """The case study's loop: default scene, its grasp path, the weld allowed from 0.5 s
     before the planned grasp; ``loop.trajectory`` is the path."""
     scene = scene if scene is not None else SceneGeometry()
@@ -63,6 +65,7 @@ def build_case_study_loop(seed: int, compensation: bool = True, fast: bool = Tru
     return build_loop(
         trajectory, seed, compensation=compensation, scene=scene,
         grasp_rule=GraspRule(earliest=trajectory.grasp_time - 0.5), fast=fast, controller_config=controller,
+        noise=noise,
     )
 
 
@@ -116,7 +119,8 @@ def main(argv: list[str] | None = None) -> dict:
     args, controller = parse_case_study(base_parser(__doc__.splitlines()[0], trajectory.duration), argv)
 
     def build(seed: int):
-        return build_case_study_loop(seed, not args.no_compensation, not args.reference_loop, scene, controller)
+        return build_case_study_loop(seed, not args.no_compensation, not args.reference_loop, scene, controller,
+                                     sensor_noise(args))
 
     def plot_first(log, seed: int) -> None:
         plot_reference(log, args.out / "grasp_desired_trajectory.png", "Grasp and transport: desired trajectory")

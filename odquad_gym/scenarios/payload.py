@@ -6,9 +6,11 @@ The controller (zero residual, default configs) flies ``ODQuad-GraspTransport-v0
 the object's mass fixed at each value and its CoM offset drawn up to the largest the
 config accepts (``object_com_offset_max`` at its bound, 5 cm per axis). An episode
 that terminates is lost. The static thrust bound (4 sigma_max / g - vehicle mass,
-2.69 kg), which ``object_mass_range`` and ``fault_object_mass_range`` accept today,
-leaves no authority to move; the largest mass that every episode carries is the
-measured limit. Writes ``payload.json`` to ``--out`` when given.
+2.69 kg) leaves no authority to move; the largest mass that every episode carries is
+the measured limit, ``odquad_gym.tasks.grasp_transport.CARRIED_MASS_LIMIT``, above which
+``object_mass_range`` and ``fault_object_mass_range`` are refused (so the command flies
+masses up to it; it was run with the limit at the thrust bound to find it). Writes
+``payload.json`` to ``--out`` when given.
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@ to ``object_xy_max`` (m) in x and y, its mass uniform in ``object_mass_range`` (
 inertia scaled with it) and its CoM offset uniform in ``+-object_com_offset_max`` (m,
 object frame); with ``fault_object_probability`` the mass is drawn from
 ``fault_object_mass_range`` instead (a heavier-than-expected object, see
-:mod:`odquad_gym.faults`; both ranges end at the thrust limit, 2.69 kg). The reference is
+:mod:`odquad_gym.faults`; both ranges end at the carried limit, 1.25 kg, which
+``python -m odquad_gym.scenarios.payload`` measures). The reference is
 :func:`~odquad_gym.trajectories.grasp_transport_trajectory` to that object's grasp
 position (hover, descend, grasp, lift, loaded hover, transport with attitude changes,
 return: 43 s); the object is welded by :class:`~odquad_gym.plant.GraspRule` once
@@ -27,25 +28,28 @@ from typing import ClassVar
 import numpy as np
 
 from odquad_gym.config import interval, number, vector
-from odquad_gym.faults import payload_limit
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import GraspRule, SceneGeometry, grasp_position
 from odquad_gym.tasks.base import Task, TaskSample
 from odquad_gym.trajectories import grasp_transport_trajectory
 
-PAYLOAD_LIMIT = float(np.floor(100.0 * payload_limit(ODQuadParams.default())) / 100.0)  # kg, 2.69 (default vehicle)
+# kg, the heaviest object the analytic controller measurably carries with its CoM offset up to
+# the bound (10 of 10 episodes at 1.25 kg, 8 of 10 at 1.5, none at 1.75:
+# python -m odquad_gym.scenarios.payload --masses 1.25,1.5,1.75,2.0 --seeds 3000:3010 --out docs/payload);
+# far below the static thrust bound, which leaves no authority to move
+CARRIED_MASS_LIMIT = 1.25
 
 
 class GraspTransportTask(Task):
     name = "grasp_transport"
     schema: ClassVar[dict] = {
-        "object_mass_range": interval(0.01, PAYLOAD_LIMIT),
+        "object_mass_range": interval(0.01, CARRIED_MASS_LIMIT),
         "object_com_offset_max": vector(3, 0.0, 0.05),
         "object_xy_max": number(0.0, 0.2),
         "grasp_tolerance": number(0.0, 0.2, low_open=True),
         "grasp_earliest_before": number(0.0, 5.0),
         "fault_object_probability": number(0.0, 1.0),
-        "fault_object_mass_range": interval(0.01, PAYLOAD_LIMIT),
+        "fault_object_mass_range": interval(0.01, CARRIED_MASS_LIMIT),
     }
 
     def scene(self, config: dict) -> SceneGeometry:
