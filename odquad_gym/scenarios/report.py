@@ -22,7 +22,7 @@ ROWS = (
     ("RMS position error x, y, z (mm)", "rms_pos_err_mm", "{:.1f}", "–"),
     ("max orientation error (deg)", "max_att_err_deg", "{:.2f}", "< 5"),
     ("max joint error (deg)", "max_joint_err_deg", "{:.2f}", "< 5"),
-    ("estimated z force vs the 0.5 kg load's weight, error (%)", "est_force_z_err_pct_of_weight", "{:.2f}", "< 5"),
+    ("estimated z force vs the 0.5 kg load's weight, error (%)", "est_force_z_err_pct_of_weight", "{:.2f}", "– (not given)"),
     ("z error back in the noise band after the lift (s)", "z_err_recovery_s", "{:.2f}", "≈ 3"),
     ("max orientation error in transport (deg)", "max_att_err_deg_transport", "{:.2f}", "≈ 6"),
 )
