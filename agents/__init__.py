@@ -6,9 +6,14 @@
 * :mod:`agents.ppo`: envs, VecNormalize and the PPO model from a config;
 * :mod:`agents.training`: the training run behind ``train.py`` (run folder, checkpoints,
   signals, resume);
-* :mod:`agents.evaluate`: ``python -m agents.evaluate`` (policies vs the analytic controller);
+* :mod:`agents.comparison`: policies vs the analytic controller on the same episodes; its command line
+  is :mod:`agents.evaluate` (``python -m agents.evaluate``);
 * :mod:`agents.run_folder`: atomic writes, ``run.json``, loading a run
-  (:class:`RunFolderError`, :class:`IncompatibleRunError`, both ``ValueError``).
+  (its errors, :class:`RunFolderError`, :class:`IncompatibleRunError`, both ``ValueError``, in
+  :mod:`agents.errors`).
+
+Imports point down: config, errors < vec_env < ppo < run_folder < comparison < training < sweep
+< sweep_eval < evaluate (tests/test_layers.py fails on any import cycle).
 
 Importing ``agents`` imports neither torch nor Stable-Baselines3 (the submodules that
 need them import them when called).
@@ -17,6 +22,6 @@ need them import them when called).
 from __future__ import annotations
 
 from agents.baseline import BaselineAgent
-from agents.run_folder import IncompatibleRunError, RunFolderError
+from agents.errors import IncompatibleRunError, RunFolderError
 
 __all__ = ["BaselineAgent", "IncompatibleRunError", "RunFolderError"]

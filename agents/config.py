@@ -58,6 +58,9 @@ MAX_ENVS = 256
 # SB3 and TensorBoard keep step counters in int64; these bounds keep every sum of them far from overflow
 MAX_TIMESTEPS = 2**53
 MAX_EPISODE_STEPS = 2**31 - 1
+# torch stores tensors uncompressed, so the file size bounds what loading allocates; a
+# policy of the configs is < 1 MB, the largest net_arch allowed (4096-wide) < 1 GiB.
+MAX_ARTIFACT_BYTES = 1 << 30
 # The first checkpoint of a session is at its first rollout's end; later ones every
 # checkpoint_freq steps and every checkpoint_minutes of wall-clock time (a week at most).
 MAX_CHECKPOINT_MINUTES = 7 * 24 * 60.0
@@ -261,8 +264,6 @@ def check_policy_size(config: Mapping[str, Any], where: str) -> None:
     parameter. The env's observation is taken as :data:`OBSERVATION_SIZE_BOUND` values
     (the envs have 44), so the bound holds without building the env.
     """
-    from agents.run_folder import MAX_ARTIFACT_BYTES
-
     parameters = policy_parameters(config["policy_kwargs"]["net_arch"], OBSERVATION_SIZE_BOUND, ACTION_SIZE)
     size = POLICY_FILE_BYTES_PER_PARAMETER * parameters
     if size > MAX_ARTIFACT_BYTES:

@@ -25,6 +25,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from agents.errors import IncompatibleRunError
+
 ACTIVATION_NAMES = {
     "tanh": "Tanh",
     "relu": "ReLU",
@@ -137,12 +139,10 @@ def make_vec_env(config: Mapping[str, Any], n_envs: int, vec_env: str, seed: int
 def make_training_env(config: Mapping[str, Any], seed: int, stats=None, stats_path=None):
     """Training VecEnv (config ``n_envs``/``vec_env``) in VecNormalize.
 
-    ``stats`` (arrays of :func:`agents.run_folder.read_stats`) resumes saved statistics;
+    ``stats`` (arrays of :func:`agents.run_folder.read_stats`, applied by :func:`apply_stats`) resumes saved statistics;
     ``stats_path`` resumes them from SB3's pickle (``--trust-pickle`` only: it runs code).
     """
     from stable_baselines3.common.vec_env import VecNormalize
-
-    from agents.run_folder import apply_stats
 
     venv = make_vec_env(config, config["n_envs"], config["vec_env"], seed)
     norm = config["normalize"]
@@ -197,6 +197,32 @@ def hover_action(env) -> np.ndarray:
     params = base.params
     lower, upper = params.actuator_lower, params.actuator_upper
     return 2.0 * (params.hover_command - lower) / (upper - lower) - 1.0
+
+
+# ------------------------------------------------------------------ VecNormalize statistics
+def stats_arrays(vec_normalize, num_timesteps: int) -> dict[str, np.ndarray]:
+    """The running statistics of a VecNormalize as plain arrays (what :func:`apply_stats` restores)."""
+    return {
+        "obs_mean": np.asarray(vec_normalize.obs_rms.mean, dtype=np.float64),
+        "obs_var": np.asarray(vec_normalize.obs_rms.var, dtype=np.float64),
+        "obs_count": np.asarray(vec_normalize.obs_rms.count, dtype=np.float64),
+        "ret_mean": np.asarray(vec_normalize.ret_rms.mean, dtype=np.float64),
+        "ret_var": np.asarray(vec_normalize.ret_rms.var, dtype=np.float64),
+        "ret_count": np.asarray(vec_normalize.ret_rms.count, dtype=np.float64),
+        "num_timesteps": np.asarray(num_timesteps, dtype=np.int64),
+    }
+
+
+def apply_stats(vec_normalize, stats: Mapping[str, np.ndarray], where: str) -> None:
+    """Fill a freshly built VecNormalize's running statistics from :func:`read_stats`' arrays."""
+    for name in ("obs", "ret"):
+        rms = getattr(vec_normalize, f"{name}_rms")
+        mean, var = stats[f"{name}_mean"], stats[f"{name}_var"]
+        if mean.shape != np.shape(rms.mean) or var.shape != np.shape(rms.var):
+            raise IncompatibleRunError(
+                f"{where}: saved {name} statistics of shape {mean.shape} do not fit the env's {np.shape(rms.mean)}"
+            )
+        rms.mean, rms.var, rms.count = mean.copy(), var.copy(), float(stats[f"{name}_count"])
 
 
 # ------------------------------------------------------------------ model
@@ -291,8 +317,6 @@ def restore_ppo(config: Mapping[str, Any], env, state, seed: int, tensorboard_lo
     the run continues where the save left it.
     """
     from stable_baselines3 import PPO
-
-    from agents.run_folder import IncompatibleRunError
 
     model = PPO(config["policy"], env, seed=seed, tensorboard_log=tensorboard_log, **ppo_kwargs(config))
     try:

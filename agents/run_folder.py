@@ -64,7 +64,10 @@ from typing import Any, Self
 import numpy as np
 
 import odquad_gym
-from odquad_gym.config import quote, read_json, read_text
+from agents.config import MAX_ARTIFACT_BYTES
+from agents.errors import IncompatibleRunError, IncompleteSaveError, RunFolderBusyError, RunFolderError
+from agents.ppo import apply_stats, build_policy, stats_arrays
+from odquad_gym.config import quote, read_json
 
 MODEL_FILE = "model.zip"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
@@ -86,9 +89,6 @@ LOCK_FILE = ".lock"
 TEMPORARY_PATTERN = re.compile(r"\..+\.[A-Za-z0-9_]{8}\.tmp")  # atomic_write's mkstemp names: .<name>.<random>.tmp
 MANIFEST_FORMAT = 1
 ARTIFACT_FORMAT = 1
-# torch stores tensors uncompressed, so the file size bounds what loading allocates; a
-# policy of the configs is < 1 MB, the largest net_arch allowed (4096-wide) < 1 GiB.
-MAX_ARTIFACT_BYTES = 1 << 30
 # run.json grows by one session per resume: a few KB; a MiB is thousands of sessions.
 MAX_MANIFEST_BYTES = 1 << 20
 # eval.json grows by ~50 bytes per evaluation: 16 MiB is 300,000 evaluations.
@@ -96,22 +96,6 @@ MAX_HISTORY_BYTES = 16 << 20
 STATS_KEYS = ("obs_mean", "obs_var", "obs_count", "ret_mean", "ret_var", "ret_count", "num_timesteps")
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
-
-
-class RunFolderError(ValueError):
-    """A run folder is missing, incomplete or unreadable."""
-
-
-class IncompatibleRunError(RunFolderError):
-    """A run was trained on an environment this installation does not provide (layout, version, spaces)."""
-
-
-class IncompleteSaveError(RunFolderError):
-    """A save was cut short (its files are from two saves, or one is missing): an older save is complete."""
-
-
-class RunFolderBusyError(RunFolderError):
-    """Another process holds the run folder's lock."""
 
 
 # ------------------------------------------------------------------ atomic writes
@@ -265,31 +249,6 @@ def artifact_paths(folder: str | os.PathLike, prefix: str = "") -> dict[str, Pat
         "model": folder / f"{prefix}{MODEL_FILE}",
         "pickle": folder / f"{prefix}{VECNORMALIZE_FILE}",
     }
-
-
-def stats_arrays(vec_normalize, num_timesteps: int) -> dict[str, np.ndarray]:
-    """The running statistics of a VecNormalize as plain arrays (what :func:`apply_stats` restores)."""
-    return {
-        "obs_mean": np.asarray(vec_normalize.obs_rms.mean, dtype=np.float64),
-        "obs_var": np.asarray(vec_normalize.obs_rms.var, dtype=np.float64),
-        "obs_count": np.asarray(vec_normalize.obs_rms.count, dtype=np.float64),
-        "ret_mean": np.asarray(vec_normalize.ret_rms.mean, dtype=np.float64),
-        "ret_var": np.asarray(vec_normalize.ret_rms.var, dtype=np.float64),
-        "ret_count": np.asarray(vec_normalize.ret_rms.count, dtype=np.float64),
-        "num_timesteps": np.asarray(num_timesteps, dtype=np.int64),
-    }
-
-
-def apply_stats(vec_normalize, stats: Mapping[str, np.ndarray], where: str) -> None:
-    """Fill a freshly built VecNormalize's running statistics from :func:`read_stats`' arrays."""
-    for name in ("obs", "ret"):
-        rms = getattr(vec_normalize, f"{name}_rms")
-        mean, var = stats[f"{name}_mean"], stats[f"{name}_var"]
-        if mean.shape != np.shape(rms.mean) or var.shape != np.shape(rms.var):
-            raise IncompatibleRunError(
-                f"{where}: saved {name} statistics of shape {mean.shape} do not fit the env's {np.shape(rms.mean)}"
-            )
-        rms.mean, rms.var, rms.count = mean.copy(), var.copy(), float(stats[f"{name}_count"])
 
 
 def save_artifacts(model, folder: str | os.PathLike, prefix: str = "") -> None:
@@ -782,8 +741,6 @@ def load_run(
 
 def _policy_from_config(config: Mapping[str, Any], state: SavedState, env, where: str):
     """The SB3 policy PPO builds from the run's config.yaml, with the saved weights."""
-    from agents.ppo import build_policy
-
     policy = build_policy(config, env.observation_space, env.action_space)
     try:
         policy.load_state_dict(state.policy)

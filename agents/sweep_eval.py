@@ -221,8 +221,8 @@ def evaluate_sweep(
 ) -> dict[str, Any]:
     """Evaluate every finished trial of the sweep in ``folder``; returns ``sweep_evaluation.json``'s content."""
     stream = sys.stdout if stream is None else stream  # resolved per call: sys.stdout may be replaced
+    from agents.comparison import compare
     from agents.config import load_config
-    from agents.evaluate import compare
 
     folder = Path(folder)
     index = read_index(folder)
@@ -305,7 +305,7 @@ def write_sweep_plots(result: Mapping[str, Any], out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from agents.evaluate import _png
+    from agents.comparison import png_bytes
 
     configs = list(result["configs"])
     rows = [result["configs"][name] for name in configs]
@@ -348,7 +348,7 @@ def write_sweep_plots(result: Mapping[str, Any], out: Path) -> None:
     figure.suptitle(f"{result['sweep']}: {rows[0]['seeds'] if rows else 0} seeds x {result['episodes']} episodes, "
                     "95 % stratified-bootstrap intervals")
     figure.tight_layout()
-    rf.atomic_write(out / PLOT_FILE, _png(figure))
+    rf.atomic_write(out / PLOT_FILE, png_bytes(figure))
     plt.close(figure)
 
 

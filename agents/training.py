@@ -470,7 +470,7 @@ def train(
         return result
     print(f"[train] finished at {result.num_timesteps} steps: {run.path / rf.POLICY_FILE}", flush=True)
     if compare and config["comparison"]["episodes"] > 0:
-        from agents.evaluate import compare as run_comparison
+        from agents.comparison import compare as run_comparison
 
         scenario = {k: v for k, v in config["env_overrides"].items() if k != "wrench_compensation"}
         try:

@@ -18,7 +18,8 @@ import yaml
 
 import odquad_gym  # noqa: F401 - registers the envs
 from agents import BaselineAgent, IncompatibleRunError, RunFolderError
-from agents import evaluate as ev
+from agents import comparison as ev
+from agents import evaluate as evaluate_cli
 from agents import run_folder as rf
 from agents.config import CONFIG_DIR, SCHEMA, load_config, validate_config
 
@@ -164,7 +165,7 @@ def fake_run(folder: Path, mode: str = "residual", **changes) -> Path:
 
 
 def expect_cli_error(argv, capsys, match: str) -> None:
-    assert ev.main(argv) == 2
+    assert evaluate_cli.main(argv) == 2
     captured = capsys.readouterr()
     assert match in captured.err
     assert "Traceback" not in captured.err + captured.out

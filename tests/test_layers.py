@@ -64,16 +64,27 @@ def is_ours(module: str) -> bool:
     return module.split(".")[0] in ("odquad_gym", "agents")
 
 
-def imported_modules(path: Path, known: set[str]) -> set[str]:
-    """Our modules that ``path`` imports; ``from package import submodule`` counts as the submodule."""
+def imported_modules(path: Path, known: set[str], importer: str | None = None) -> set[str]:
+    """Our modules that ``path`` imports; ``from package import submodule`` counts as the submodule.
+
+    A relative import (``from .config import x``, ``from . import ppo``) is resolved against
+    ``importer`` (the module's dotted name; default: from ``path`` under the repository).
+    """
     found = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
             found.update(alias.name for alias in node.names if is_ours(alias.name))
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0 and is_ours(node.module):
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                importer = importer if importer is not None else module_name(path)
+                package = importer.split(".") if path.name == "__init__.py" else importer.split(".")[:-1]
+                base = ".".join([*package[: len(package) - node.level + 1], *([base] if base else [])])
+            if not base or not is_ours(base):
+                continue
             for alias in node.names:
-                child = f"{node.module}.{alias.name}"
-                found.add(child if child in known else node.module)
+                child = f"{base}.{alias.name}"
+                found.add(child if child in known else base)
     return found
 
 
@@ -118,3 +129,51 @@ def test_the_checker_sees_an_upward_import(tmp_path):
     known = {"odquad_gym.envs", "odquad_gym.bench", "agents.evaluate"}
     assert imported_modules(module, known) == known
     assert layer_of("odquad_gym.envs.record") > layer_of("odquad_gym.fast.loop_kernels") > layer_of("odquad_gym.model")
+
+
+def import_graph(package: str) -> dict[str, set[str]]:
+    """module -> the modules of ``package`` it imports (lazy imports included), the package's ``__init__`` left out:
+    every submodule imports its package first, which is no cycle of ours."""
+    paths = [path for path in sources() if module_name(path).startswith(package + ".")]
+    known = {module_name(path) for path in sources()}
+    return {
+        module_name(path): {m for m in imported_modules(path, known) if m.startswith(package + ".")} - {module_name(path)}
+        for path in paths
+    }
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """One import cycle of ``graph`` as [a, b, ..., a], None if there is none (depth-first search)."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(node: str) -> list[str] | None:
+        state[node] = 1
+        path.append(node)
+        for target in sorted(graph.get(node, ())):
+            if state.get(target) == 1:
+                return [*path[path.index(target):], target]
+            if target not in state and (cycle := visit(target)):
+                return cycle
+        path.pop()
+        state[node] = 2
+        return None
+
+    for node in sorted(graph):
+        if node not in state and (cycle := visit(node)):
+            return cycle
+    return None
+
+
+def test_agents_has_no_import_cycle():
+    cycle = find_cycle(import_graph("agents"))
+    assert cycle is None, "import cycle among agents' modules: " + " -> ".join(cycle)
+
+
+def test_the_cycle_finder_sees_a_cycle_and_relative_imports(tmp_path):
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b"}, "b": set(), "c": {"a", "b"}}) is None
+    module = tmp_path / "probe.py"
+    module.write_text("from . import ppo\nfrom .config import load_config\ndef later():\n    from .ppo import build_ppo\n")
+    known = {"agents.ppo", "agents.config"}
+    assert imported_modules(module, known, importer="agents.probe") == known

@@ -579,7 +579,7 @@ def test_report_without_any_metrics_is_refused(tmp_path, capsys):
 
 # ------------------------------------------------------------------ minors: tables and terminals
 def test_tables_show_no_nan_and_no_raw_pipes_newlines_or_escapes():
-    from agents.evaluate import _short
+    from agents.comparison import _short
     from agents.sweep_eval import format_sweep_table, markdown_table
 
     def estimate(value):
@@ -746,7 +746,7 @@ def test_a_config_yaml_naming_another_env_than_run_json_is_refused(evaluated_run
 def test_evaluate_checks_its_output_folder_before_running(evaluated_run, tmp_path, capsys, monkeypatch, bad):
     import time
 
-    from agents import evaluate
+    from agents import comparison, evaluate
 
     (tmp_path / "file").write_text("x")
     (tmp_path / "readonly").mkdir()
@@ -756,7 +756,7 @@ def test_evaluate_checks_its_output_folder_before_running(evaluated_run, tmp_pat
             bad = "/proc/odquad-out"
     monkeypatch.setenv("ODQUAD_OUTPUT_DIR", str(tmp_path / bad))
     ran = []
-    monkeypatch.setattr(evaluate, "evaluate_agent_batched", lambda *args, **kwargs: ran.append(1) or [])
+    monkeypatch.setattr(comparison, "evaluate_agent_batched", lambda *args, **kwargs: ran.append(1) or [])
     start = time.perf_counter()
     code = cli_exit(evaluate.main, ["--runs", str(evaluated_run), "--episodes", "1", "--no-plots"])
     assert code == 2 and not ran and time.perf_counter() - start < 30  # every episode ran, then it failed, before

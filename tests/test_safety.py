@@ -40,7 +40,8 @@ import yaml
 
 import odquad_gym  # noqa: F401 - registers the envs
 from agents import RunFolderError
-from agents import evaluate as ev
+from agents import comparison as ev
+from agents import evaluate as evaluate_cli
 from agents import run_folder as rf
 from agents.config import CONFIG_DIR, load_config, validate_config
 from agents.training import TrainingError, train
@@ -149,7 +150,7 @@ def test_crafted_pickles_are_never_executed_by_evaluate_or_resume(tiny_run, tmp_
     plant_crafted_pickles(folder, marker)
     comparison = ev.compare([folder], episodes=1, overrides=SHORT, stream=io.StringIO())
     assert comparison["agents"]["shared"]["summary"]["episodes"] == 1
-    assert ev.main(["--runs", str(folder), "--episodes", "1", "--override", "episode_duration=0.5",
+    assert evaluate_cli.main(["--runs", str(folder), "--episodes", "1", "--override", "episode_duration=0.5",
                     "--out", str(tmp_path / "out"), "--no-plots"]) == 0
     resumed = quiet_train(resume=folder, overrides={"total_timesteps": 384})
     assert resumed.num_timesteps >= 384
@@ -261,7 +262,7 @@ def test_alias_bomb_is_refused_fast_everywhere(tmp_path):
     refused_fast(lambda: ODQuadParams.from_yaml(path), "anchors and aliases")
     refused_fast(lambda: parse_yaml(BOMB, "--override x"), "anchors and aliases")
     flow = "{" + BOMB.replace("\n", ", ") + "}"
-    refused_fast(lambda: ev._parse_override(f"episode_duration={flow}"), "anchors and aliases", argparse.ArgumentTypeError)
+    refused_fast(lambda: evaluate_cli._parse_override(f"episode_duration={flow}"), "anchors and aliases", argparse.ArgumentTypeError)
 
 
 def test_yaml_size_and_depth_are_bounded(tmp_path):
@@ -511,14 +512,14 @@ def test_bad_run_folders_and_configs_give_one_line(tiny_run, tmp_path, capsys):
     rf.atomic_write_json(sessions / rf.MANIFEST_FILE, info)
     assert train_main(["--resume", str(sessions), "--no-progress-bar"]) == 2
     assert "sessions: expected array" in one_line_error(capsys)
-    assert ev.main(["--runs", str(sessions), "--episodes", "1", "--out", str(tmp_path / "o")]) == 2
+    assert evaluate_cli.main(["--runs", str(sessions), "--episodes", "1", "--out", str(tmp_path / "o")]) == 2
     assert "sessions" in one_line_error(capsys)
 
     a_file = tmp_path / "file"
     a_file.write_text("x")
     assert cli_exit(train_main, ["--run-dir", str(a_file), "--no-progress-bar"]) == 2
     assert "is a file" in one_line_error(capsys)
-    assert cli_exit(ev.main, ["--episodes", "1", "--out", str(a_file)]) == 2
+    assert cli_exit(evaluate_cli.main, ["--episodes", "1", "--out", str(a_file)]) == 2
     assert "is a file" in one_line_error(capsys)
 
     cartpole = write_config(tmp_path, name="cartpole", env_id="CartPole-v1")
@@ -632,7 +633,7 @@ def test_non_real_actions_are_refused(action):
 @pytest.mark.parametrize("skip", ["0.5", "10", "nan", "inf"])
 def test_evaluate_skip_past_the_episode_is_refused(skip, tmp_path, capsys):
     argv = ["--episodes", "1", "--override", "episode_duration=0.5", "--skip", skip, "--out", str(tmp_path)]
-    assert cli_exit(ev.main, argv) == 2
+    assert cli_exit(evaluate_cli.main, argv) == 2
     assert "skip" in one_line_error(capsys)
     assert not (tmp_path / "comparison.json").exists()
 

@@ -22,7 +22,7 @@ import torch
 import yaml
 
 from agents import IncompatibleRunError, RunFolderError
-from agents import evaluate as ev
+from agents import comparison as ev
 from agents import run_folder as rf
 from agents.config import CONFIG_DIR, load_config
 from agents.training import TrainingError, main, train

@@ -216,7 +216,7 @@ def test_the_sb3_adapter_is_dummy_vec_env_of_the_single_envs():
 def test_the_batched_evaluation_runs_the_same_episodes_as_one_by_one():
     import io
 
-    from agents.evaluate import compare
+    from agents.comparison import compare
 
     options = {"env_id": "ODQuad-Hover-v0", "episodes": 5, "seed": 3, "plots": False, "full_baseline": True,
                "overrides": {"episode_duration": 2.0}}
