@@ -111,7 +111,9 @@ AGENT_NAME_WIDTH = 36  # characters; longer run names are shortened in the middl
 
 REWARD_PREFIX = "reward_"  # the env config keys of the reward (configs/env/*.yaml, "--- reward")
 REWARD_SOURCES = ("run", "env")
-EVAL_VEC_ENVS = ("batched", "single")
+# the config schema's kinds (agents.config.VEC_ENVS) that run the episodes in this process: "batched" on the
+# vector env, "dummy" one env, episode after episode (subprocesses would add nothing to one env)
+EVAL_VEC_ENVS = ("batched", "dummy")
 DEFAULT_EVAL_ENVS = 16  # episodes run at once on the vector env
 
 
@@ -399,7 +401,7 @@ def compare(
     """Run the analytic agents and every run on the same seeds; print the table; write outputs to ``out``.
 
     ``vec_env``: "batched" runs ``num_envs`` episodes at a time on the vector env
-    (:func:`evaluate_agent_batched`), "single" one after another; the episodes are the same.
+    (:func:`evaluate_agent_batched`), "dummy" one after another on one env; the episodes are the same.
 
     ``reward`` ("run" or "env") picks the one reward all rows are scored with (module docstring).
 

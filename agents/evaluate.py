@@ -95,7 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
         "code (only for folders you trust)",
     )
     parser.add_argument("--vec-env", choices=EVAL_VEC_ENVS, default="batched",
-                        help="batched: NUM_ENVS episodes at a time on the vector env (default); single: one by one")
+                        help="batched: NUM_ENVS episodes at a time on the vector env (default); dummy: one env, one by one")
     parser.add_argument("--num-envs", type=int_in(1, 256), default=DEFAULT_EVAL_ENVS,
                         help=f"episodes run at once with --vec-env batched (default {DEFAULT_EVAL_ENVS})")
     parser.add_argument("--no-plots", action="store_true")

@@ -55,6 +55,7 @@ from agents.config import (
     MAX_ENVS,
     MAX_SEED,
     MAX_TIMESTEPS,
+    VEC_ENVS,
     dump_config,
     load_config,
     validate_config,
@@ -630,7 +631,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--seed", type=int_in(0, MAX_SEED), default=None)
     parser.add_argument("--n-envs", type=int_in(1, MAX_ENVS), default=None)
-    parser.add_argument("--vec-env", choices=["dummy", "subproc"], default=None)
+    parser.add_argument("--vec-env", choices=VEC_ENVS, default=None)
     parser.add_argument("--run-dir", type=output_dir, default=None, help="run folder (default runs/<config>-<timestamp>)")
     parser.add_argument(
         "--resume",

@@ -11,6 +11,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 from typing import NoReturn
@@ -21,7 +22,17 @@ _KEY = "value"  # the key the config checks name; replaced by the option's name 
 EXIT_USAGE = 2  # argparse's status for a bad command line; every CLI uses it for bad input
 
 
+INSTALLED_SCRIPT_PREFIX = "odquad-"  # the wheel's console scripts (pyproject.toml, [project.scripts])
+
+
 class ArgumentParser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2); its ``prog`` is the installed script's name when run as one
+    (``odquad-train``, ``odquad-evaluate``, ...), else the ``prog`` given (``train.py``, ``python -m ...``)."""
+
+    def __init__(self, *args, prog: str | None = None, **kwargs) -> None:
+        script = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ""
+        super().__init__(*args, prog=script if script.startswith(INSTALLED_SCRIPT_PREFIX) else prog, **kwargs)
+
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_USAGE, f"{self.prog}: error: {' '.join(message.split())}\n")
 

@@ -221,7 +221,7 @@ def test_the_batched_evaluation_runs_the_same_episodes_as_one_by_one():
     options = {"env_id": "ODQuad-Hover-v0", "episodes": 5, "seed": 3, "plots": False, "full_baseline": True,
                "overrides": {"episode_duration": 2.0}}
     single, batched = (compare([], stream=io.StringIO(), vec_env=mode, num_envs=2, **options)
-                       for mode in ("single", "batched"))
+                       for mode in ("dummy", "batched"))
     for name, entry in single["agents"].items():
         assert entry["episodes"] == batched["agents"][name]["episodes"], name
 
