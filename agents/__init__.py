@@ -21,7 +21,7 @@ need them import them when called).
 
 from __future__ import annotations
 
-from agents.baseline import BaselineAgent
-from agents.errors import IncompatibleRunError, RunFolderError
+from .baseline import BaselineAgent
+from .errors import IncompatibleRunError, RunFolderError
 
 __all__ = ["BaselineAgent", "IncompatibleRunError", "RunFolderError"]

@@ -14,9 +14,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agents.config import DEFAULT_CONFIG
 from odquad_gym import bench
 from odquad_gym.cli import input_file
+
+from .config import DEFAULT_CONFIG
 
 PPO_ROWS = (
     ("ppo_steps_per_s", "SB3 PPO learn, default config"),
@@ -45,8 +46,8 @@ def ppo_steps_per_s(config_path: Path, rollouts: int, config: dict[str, Any] | N
         def _on_step(self) -> bool:
             return True
 
-    from agents.config import load_config
-    from agents.ppo import build_ppo, make_training_env
+    from .config import load_config
+    from .ppo import build_ppo, make_training_env
 
     config = config if config is not None else load_config(config_path)
     venv = make_training_env(config, seed=0)
@@ -72,7 +73,7 @@ def ppo_defaults_steps_per_s(env_id: str, vec_env: str, n_envs: int, steps: int)
     import torch
     from stable_baselines3 import PPO
 
-    from agents.ppo import make_vec_env
+    from .ppo import make_vec_env
 
     torch.set_num_threads(1)
     config = {"env_id": env_id, "action_mode": "residual", "env_overrides": {}, "max_episode_steps": None}
@@ -92,7 +93,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parser.parse_args(argv)
     config = None
     if "ppo" not in args.skip:
-        from agents.config import load_config
+        from .config import load_config
 
         try:  # before the benchmark runs: a bad config is one line, not a traceback minutes later
             config = load_config(args.ppo_config)

@@ -72,11 +72,12 @@ from typing import Any
 
 import numpy as np
 
-from agents import run_folder as rf
-from agents.baseline import BaselineAgent
-from agents.config import env_id as check_env_id
 from odquad_gym.config import as_float, as_int, printable, quote
 from odquad_gym.outputs import check_writable
+
+from . import run_folder as rf
+from .baseline import BaselineAgent
+from .config import env_id as check_env_id
 
 ANALYTIC = "analytic"
 ANALYTIC_NO_COMP = "analytic_no_comp"
@@ -375,7 +376,7 @@ def check_skip(env, skip_seconds: float) -> None:
 
 
 def _make(env_id: str, action_mode: str, overrides: Mapping[str, Any], max_episode_steps: int | None):
-    from agents.ppo import make_env
+    from .ppo import make_env
 
     return make_env(env_id, action_mode, overrides, max_episode_steps)
 

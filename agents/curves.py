@@ -14,8 +14,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from agents.run_folder import RunFolderError, atomic_write, atomic_write_json
 from odquad_gym.cli import ArgumentParser, fail, output_file
+
+from .run_folder import RunFolderError, atomic_write, atomic_write_json
 
 TAGS = {"train": "rollout/ep_rew_mean", "eval": "eval/mean_reward"}
 DEFAULT_FILE = "curves.png"  # in the first run folder, with the run's other outputs

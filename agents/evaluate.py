@@ -19,12 +19,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from agents.comparison import DEFAULT_EVAL_ENVS, EVAL_VEC_ENVS, REWARD_SOURCES, compare
-from agents.config import MAX_EPISODE_STEPS, MAX_SEED
-from agents.sweep_eval import evaluate_sweep
 from odquad_gym.cli import ArgumentParser, fail, float_in, int_in, output_dir
 from odquad_gym.config import parse_yaml
 from odquad_gym.outputs import timestamped
+
+from .comparison import DEFAULT_EVAL_ENVS, EVAL_VEC_ENVS, REWARD_SOURCES, compare
+from .config import MAX_EPISODE_STEPS, MAX_SEED
+from .sweep_eval import evaluate_sweep
 
 
 def _parse_override(text: str) -> tuple[str, Any]:

@@ -25,7 +25,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from agents.errors import IncompatibleRunError
+from .errors import IncompatibleRunError
 
 ACTIVATION_NAMES = {
     "tanh": "Tanh",
@@ -59,7 +59,8 @@ def make_env(
     """``gym.make`` with the run's settings (``env_id``'s id for ``action_mode``:
     ``odquad_gym.env_id_for_mode``); a bad override is a ValueError naming ``env_overrides``."""
     import odquad_gym  # registers the ids
-    from agents.config import env_overrides
+
+    from .config import env_overrides
 
     # run.json's overrides, a CLI's --override: never the task or the mode (env_id and action_mode say them)
     kwargs: dict[str, Any] = {"action_mode": action_mode, **env_overrides("env_overrides", overrides)}
@@ -114,7 +115,7 @@ def make_vec_env(config: Mapping[str, Any], n_envs: int, vec_env: str, seed: int
     if vec_env == "batched":
         from stable_baselines3.common.vec_env import VecMonitor
 
-        from agents.vec_env import BatchedVecEnv
+        from .vec_env import BatchedVecEnv
 
         try:
             batched = BatchedVecEnv(

@@ -12,7 +12,7 @@ A run folder (``runs/<config-name>-<timestamp>/`` by default) holds::
                          layout signature, package versions, step counter, status, sessions
     best_policy.pt       best model of the periodic evaluation (+ best_vecnormalize.npz,
                          best_model.zip, best_vecnormalize.pkl)
-    eval.json            periodic evaluation history (timesteps, mean return)
+    eval.json            periodic evaluation history (timesteps, mean return, task metrics)
     checkpoints/         ckpt_<steps>_policy.pt + ckpt_<steps>_vecnormalize.npz (+ the SB3 pair)
     tb/                  TensorBoard event files
     comparison/          train.py's final comparison (comparison.json, PNGs)
@@ -64,10 +64,11 @@ from typing import Any, Self
 import numpy as np
 
 import odquad_gym
-from agents.config import MAX_ARTIFACT_BYTES
-from agents.errors import IncompatibleRunError, IncompleteSaveError, RunFolderBusyError, RunFolderError
-from agents.ppo import apply_stats, build_policy, stats_arrays
 from odquad_gym.config import quote, read_json
+
+from .config import MAX_ARTIFACT_BYTES
+from .errors import IncompatibleRunError, IncompleteSaveError, RunFolderBusyError, RunFolderError
+from .ppo import apply_stats, build_policy, stats_arrays
 
 MODEL_FILE = "model.zip"
 VECNORMALIZE_FILE = "vecnormalize.pkl"
@@ -725,7 +726,7 @@ def load_run(
         if state is None:
             raise RunFolderError(f"{where} has no complete save yet ({'; '.join(skipped)})")
         warnings += [f"{where}: {note}" for note in skipped]
-    from agents.config import load_config
+    from .config import load_config
 
     try:
         config = load_config(folder / CONFIG_FILE)

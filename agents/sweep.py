@@ -69,8 +69,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from agents import run_folder as rf
-from agents.config import MAX_SEED, MAX_TIMESTEPS, SCHEMA, dump_config, load_config, validate_config
 from odquad_gym.cli import ArgumentParser, fail, output_dir
 from odquad_gym.config import (
     check_keys,
@@ -83,6 +81,9 @@ from odquad_gym.config import (
     read_json,
     read_text,
 )
+
+from . import run_folder as rf
+from .config import MAX_SEED, MAX_TIMESTEPS, SCHEMA, dump_config, load_config, validate_config
 
 SWEEP_FILE = "sweep.json"
 SWEEP_FORMAT = 1
@@ -347,7 +348,7 @@ def run_metrics(run_dir: Path) -> dict[str, Any]:
 # ------------------------------------------------------------------ the trial (runs in a Ray worker)
 def run_trial(spec: Mapping[str, Any]) -> dict[str, Any]:
     """One trial: train (or continue) its run folder; the final metrics. Raises what train raises."""
-    from agents.training import train
+    from .training import train
 
     run_dir = Path(spec["run_dir"])
     overrides = {"seed": spec["seed"], "total_timesteps": spec["total_timesteps"]}

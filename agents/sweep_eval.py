@@ -36,11 +36,12 @@ from typing import Any
 
 import numpy as np
 
-from agents import run_folder as rf
-from agents import statistics as st
-from agents.sweep import CONFIGS_DIR, FINISHED, read_index
 from odquad_gym.cli import ArgumentParser, fail
 from odquad_gym.config import markdown_cell, printable, quote, read_json
+
+from . import run_folder as rf
+from . import statistics as st
+from .sweep import CONFIGS_DIR, FINISHED, read_index
 
 OUTPUT_FILE = "sweep_evaluation.json"
 PLOT_FILE = "sweep_evaluation.png"
@@ -221,8 +222,8 @@ def evaluate_sweep(
 ) -> dict[str, Any]:
     """Evaluate every finished trial of the sweep in ``folder``; returns ``sweep_evaluation.json``'s content."""
     stream = sys.stdout if stream is None else stream  # resolved per call: sys.stdout may be replaced
-    from agents.comparison import compare
-    from agents.config import load_config
+    from .comparison import compare
+    from .config import load_config
 
     folder = Path(folder)
     index = read_index(folder)
@@ -305,7 +306,7 @@ def write_sweep_plots(result: Mapping[str, Any], out: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from agents.comparison import png_bytes
+    from .comparison import png_bytes
 
     configs = list(result["configs"])
     rows = [result["configs"][name] for name in configs]

@@ -24,8 +24,10 @@
   is resumed (its session is marked ``killed``); one that saved nothing yet starts again
   at step 0. Nothing in the folder changes until the resume has loaded everything;
 * periodic evaluation (``eval.freq``) on a separate env with the training statistics
-  copied in, on the same held-out episodes every time (``eval.seed``); the history goes
-  to ``eval.json`` and the best model to ``best_policy.pt`` + ``best_vecnormalize.npz``
+  copied in, on the same held-out episodes every time (``eval.seed``); the history (mean
+  return and task metrics: success rate, position/attitude RMS, termination reasons, also
+  per rollout in TensorBoard: :class:`TaskMetrics`) goes to ``eval.json`` and the best
+  model to ``best_policy.pt`` + ``best_vecnormalize.npz``
   (and SB3's ``best_model.zip`` + ``best_vecnormalize.pkl``).
 """
 
@@ -48,8 +50,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Self
 
-from agents import run_folder as rf
-from agents.config import (
+import numpy as np
+
+from odquad_gym.cli import ArgumentParser, fail, int_in, output_dir
+from odquad_gym.config import read_text
+from odquad_gym.outputs import timestamped
+
+from . import run_folder as rf
+from .config import (
     CLI_OVERRIDES,
     DEFAULT_CONFIG,
     MAX_ENVS,
@@ -60,9 +68,6 @@ from agents.config import (
     load_config,
     validate_config,
 )
-from odquad_gym.cli import ArgumentParser, fail, int_in, output_dir
-from odquad_gym.config import read_text
-from odquad_gym.outputs import timestamped
 
 SECONDS_PER_MINUTE = 60.0
 
@@ -186,24 +191,97 @@ def _callbacks():
             self.run = run
 
         def _on_step(self) -> bool:
-            self.run.record_eval(self.num_timesteps, self.parent.last_mean_reward)
+            self.run.record_eval(self.num_timesteps, self.parent.last_mean_reward, self.parent.metrics.summary())
             return True
 
     class SeededEval(EvalCallback):
         """EvalCallback on the same episodes every time (the eval env is reseeded before each evaluation),
-        starting from the run's best return: a resumed session replaces best_* only on a better evaluation."""
+        starting from the run's best return: a resumed session replaces best_* only on a better evaluation.
+        Each evaluation's task metrics (:class:`TaskMetrics`) go to the logger under ``eval/``."""
 
         def __init__(self, *args, eval_seed: int, best_mean_reward: float, **kwargs) -> None:
             super().__init__(*args, **kwargs)
             self.eval_seed = eval_seed
             self.best_mean_reward = best_mean_reward
+            self.metrics = TaskMetrics()
 
         def _on_step(self) -> bool:
             if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
                 self.eval_env.seed(self.eval_seed)
+                self.metrics = TaskMetrics()
             return super()._on_step()
 
-    return StopOnSignal, Checkpoint, SaveBest, RecordEval, SeededEval
+        def _log_success_callback(self, locals_: dict[str, Any], globals_: dict[str, Any]) -> None:
+            super()._log_success_callback(locals_, globals_)
+            if self.metrics.add(locals_["i"], locals_["info"], locals_["done"]):
+                self.metrics.record(self.logger, "eval")  # before EvalCallback dumps the evaluation's line
+
+    class RolloutMetrics(BaseCallback):
+        """The task metrics of the training episodes that ended in each rollout, under ``rollout/``."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.metrics = TaskMetrics()
+
+        def _on_step(self) -> bool:
+            for index, (info, done) in enumerate(zip(self.locals["infos"], self.locals["dones"], strict=True)):
+                self.metrics.add(index, info, bool(done))
+            return True
+
+        def _on_rollout_end(self) -> None:
+            self.metrics.record(self.logger, "rollout")
+            self.metrics.episodes.clear()  # the episodes under way go on into the next rollout
+
+    return StopOnSignal, Checkpoint, SaveBest, RecordEval, SeededEval, RolloutMetrics
+
+
+class TaskMetrics:
+    """What an episode achieved, from the infos of its steps: success (it ran to its time limit), RMS over its
+    steps of |pos_error| (mm) and |att_error| (deg), as agents.comparison reports them, and its termination reason.
+
+    :meth:`add` takes each step's info of env ``index``; :meth:`summary` gives the episodes ended so far:
+    ``episodes``, ``success_rate``, ``pos_rms_mm`` and ``att_rms_deg`` (means over episodes) and
+    ``terminations`` (reason -> episodes; "" is none).
+    """
+
+    def __init__(self) -> None:
+        self.running: dict[int, list[float]] = {}  # env index -> [sum |pos|^2, sum |att|^2, steps]
+        self.episodes: list[tuple[float, float, str]] = []
+
+    def add(self, index: int, info: Mapping[str, Any], done: bool) -> bool:
+        """One step of env ``index``; True if it ended an episode."""
+        sums = self.running.setdefault(index, [0.0, 0.0, 0])
+        sums[0] += float(np.sum(np.square(info["pos_error"])))
+        sums[1] += float(np.sum(np.square(info["att_error"])))
+        sums[2] += 1
+        if done:
+            position, attitude, steps = self.running.pop(index)
+            self.episodes.append(
+                (1e3 * math.sqrt(position / steps), math.degrees(math.sqrt(attitude / steps)), info["termination_reason"])
+            )
+        return done
+
+    def summary(self) -> dict[str, Any]:
+        if not self.episodes:
+            return {"episodes": 0}
+        position, attitude, reasons = zip(*self.episodes, strict=True)
+        return {
+            "episodes": len(self.episodes),
+            "success_rate": reasons.count("") / len(reasons),
+            "pos_rms_mm": float(np.mean(position)),
+            "att_rms_deg": float(np.mean(attitude)),
+            "terminations": {reason: reasons.count(reason) for reason in sorted(set(reasons)) if reason},
+        }
+
+    def record(self, logger, prefix: str) -> None:
+        """The summary as scalars of SB3's logger (TensorBoard): the terminations as fractions of the episodes."""
+        summary = self.summary()
+        if not summary["episodes"]:
+            return
+        for key in ("success_rate", "pos_rms_mm", "att_rms_deg"):
+            logger.record(f"{prefix}/{key}", summary[key])
+        for reason, count in summary["terminations"].items():
+            logger.record(f"{prefix}/termination_{reason}", count / summary["episodes"])
 
 
 # ------------------------------------------------------------------ run folder
@@ -285,8 +363,9 @@ class RunFolder:
             if (self.path / name).is_symlink():
                 raise rf.RunFolderError(f"run folder {str(self.path)!r}: {str(name)!r} became a symbolic link")
 
-    def record_eval(self, timesteps: int, mean_return: float) -> None:
-        self.eval_history.append({"timesteps": int(timesteps), "mean_return": float(mean_return)})
+    def record_eval(self, timesteps: int, mean_return: float, metrics: Mapping[str, Any] | None = None) -> None:
+        """One evaluation in eval.json: its step, mean return and task metrics (:meth:`TaskMetrics.summary`)."""
+        self.eval_history.append({"timesteps": int(timesteps), "mean_return": float(mean_return), **(metrics or {})})
         rf.atomic_write_json(self.path / rf.EVAL_FILE, self.eval_history)
 
 
@@ -352,7 +431,7 @@ def _check_device(device: str) -> None:
 
 def _probe(config: Mapping[str, Any]):
     """(signature, hover action) of the config's env."""
-    from agents.ppo import hover_action, make_env
+    from .ppo import hover_action, make_env
 
     probe = make_env(config["env_id"], config["action_mode"], config["env_overrides"], config["max_episode_steps"])
     try:
@@ -471,7 +550,7 @@ def train(
         return result
     print(f"[train] finished at {result.num_timesteps} steps: {run.path / rf.POLICY_FILE}", flush=True)
     if compare and config["comparison"]["episodes"] > 0:
-        from agents.comparison import compare as run_comparison
+        from .comparison import compare as run_comparison
 
         scenario = {k: v for k, v in config["env_overrides"].items() if k != "wrench_compensation"}
         try:
@@ -498,7 +577,7 @@ def _run(prepared: Prepared, command: str, progress_bar: bool, handle_signals: b
     import torch
     from stable_baselines3.common.utils import set_random_seed
 
-    from agents.ppo import build_ppo, load_ppo, make_eval_env, make_training_env, restore_ppo
+    from .ppo import build_ppo, load_ppo, make_eval_env, make_training_env, restore_ppo
 
     config, run, state = prepared.config, prepared.run, prepared.state
     if config["torch_threads"] is not None:
@@ -529,8 +608,8 @@ def _run(prepared: Prepared, command: str, progress_bar: bool, handle_signals: b
         start_steps = int(model.num_timesteps)
         continuing = start_steps > 0
         remaining = config["total_timesteps"] - start_steps
-        StopOnSignal, Checkpoint, SaveBest, RecordEval, SeededEval = _callbacks()
-        callbacks = [StopOnSignal(flag)]
+        StopOnSignal, Checkpoint, SaveBest, RecordEval, SeededEval, RolloutMetrics = _callbacks()
+        callbacks = [StopOnSignal(flag), RolloutMetrics()]
         if config["checkpoint_freq"] > 0 or config["checkpoint_minutes"] > 0:
             callbacks.append(Checkpoint(run, config["checkpoint_freq"], SECONDS_PER_MINUTE * config["checkpoint_minutes"]))
         if config["eval"]["freq"] > 0:

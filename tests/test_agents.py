@@ -23,6 +23,9 @@ from agents import evaluate as evaluate_cli
 from agents import run_folder as rf
 from agents.config import CONFIG_DIR, SCHEMA, load_config, validate_config
 
+# the agents stack end to end (training runs, run folders, sweeps): CI runs it, the edit loop skips it
+pytestmark = pytest.mark.integration
+
 HOVER = "ODQuad-Hover-v0"
 SHORT = {"episode_duration": 0.5}  # 25 policy steps
 SHIPPED = sorted(CONFIG_DIR.glob("ppo_*.yaml"))

@@ -47,6 +47,7 @@ def test_tilted_hovers_at_the_worst_initial_offsets_hold():
     assert sum(cell["successes"] for cell in clipped) < sum(cell["episodes"] for cell in clipped)
 
 
+@pytest.mark.integration  # a command line end to end
 def test_envelope_cli_writes_the_heat_map_and_metrics(tmp_path):
     envelope.main(["--out", str(tmp_path), "--seeds", "1", "--tilts", "0,20", "--yaws", "90", "--workers", "1"])
     metrics = json.loads((tmp_path / "metrics.json").read_text())

@@ -88,6 +88,7 @@ def test_bad_controller_file_names_the_key(tmp_path):
         ControllerConfig.from_yaml(path)
 
 
+@pytest.mark.integration  # a scenario run end to end (odquad_gym.scenarios)
 def test_free_motion_scenario_runs_short(tmp_path):
     free_motion.main(["--out", str(tmp_path), "--duration", "4", "--seeds", "2"])
     metrics = json.loads((tmp_path / "metrics.json").read_text())
@@ -117,6 +118,7 @@ def test_z_recovery_settles_into_the_noise_band_or_fails():
     assert grasp_transport.z_recovery(t, offset, lift)["z_err_recovery_s"] is None
 
 
+@pytest.mark.integration  # a scenario run end to end (odquad_gym.scenarios)
 @pytest.mark.parametrize("compensation", [True, False])
 def test_case_study_z_recovery_passes_with_compensation_and_fails_without(compensation):
     loop = grasp_transport.build_case_study_loop(0, compensation=compensation)
@@ -172,6 +174,7 @@ def test_clip_allocation_is_the_per_rotor_clip(model, params):
     assert controller.saturated[:4].any()
 
 
+@pytest.mark.integration  # a scenario run end to end (odquad_gym.scenarios)
 def test_case_study_report_reads_the_metrics_it_tabulates(tmp_path):
     from odquad_gym.scenarios import report
 

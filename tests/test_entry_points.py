@@ -24,7 +24,7 @@ def repo_module(target: str) -> str:
 
 def help_text(script: str, monkeypatch, capsys) -> str:
     """``SCRIPT --help`` as the installed script prints it (sys.argv[0] is the script's path)."""
-    module, function = SCRIPTS[script].split(":")
+    function = SCRIPTS[script].split(":")[1]
     main = getattr(importlib.import_module(repo_module(SCRIPTS[script])), function)
     monkeypatch.setattr(sys, "argv", [f"/venv/bin/{script}", "--help"])
     with pytest.raises(SystemExit) as stop:

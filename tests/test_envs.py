@@ -439,6 +439,7 @@ def _record_or_skip(*args, **kwargs):
         raise
 
 
+@pytest.mark.integration  # the record script end to end (the MP4 through ffmpeg)
 def test_record_script_writes_a_gif(tmp_path):
     frames = _record_or_skip("ODQuad-Hover-v0", tmp_path / "episode.gif", seconds=0.1, every=1, width=64, height=48)
     from PIL import Image
@@ -447,6 +448,7 @@ def test_record_script_writes_a_gif(tmp_path):
         assert image.size == (64, 48) and image.n_frames == frames == 6
 
 
+@pytest.mark.integration  # the record script end to end (the MP4 through ffmpeg)
 def test_record_script_writes_an_mp4_with_every_policy_step(tmp_path):
     imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
     out = tmp_path / "episode.mp4"

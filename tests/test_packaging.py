@@ -17,6 +17,7 @@ import subprocess
 import sys
 import time
 import venv
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -86,6 +87,7 @@ def test_rl_zoo3_file_spells_our_training_configs():
         assert f"net_arch=dict(pi={arch['pi']}, vf={arch['vf']})" in theirs["policy_kwargs"], env_id
 
 
+@pytest.mark.integration
 def test_rl_zoo3_trains_with_the_shipped_hyperparameters(tmp_path):
     pytest.importorskip("rl_zoo3")
     env_id = "ODQuad-GraspTransport-v0"
@@ -107,7 +109,7 @@ INSTALLED_CHECK = """
 import json, sys
 import gymnasium as gym
 import numpy as np
-import odquad_gym, agents
+import odquad_gym, odquad_gym.agents as agents
 from odquad_gym.config import CONFIG_DIR
 ids = {}
 for env_id in odquad_gym.ENVIRONMENTS:
@@ -117,10 +119,11 @@ for env_id in odquad_gym.ENVIRONMENTS:
     ids[env_id] = bool(np.isfinite(reward) and not terminated)
     env.close()
 print(json.dumps({"odquad_gym": odquad_gym.__file__, "agents": agents.__file__, "configs": str(CONFIG_DIR),
-                  "ids": ids}))
+                  "ids": ids, "site": [p for p in sys.path if p.endswith("site-packages")][0]}))
 """
 
 
+@pytest.mark.integration
 def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     pytest.importorskip("build")
     if shutil.which("git") is None or not (ROOT / ".git").exists():
@@ -134,8 +137,15 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
             (source / name).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(ROOT / name, source / name)
     dist = tmp_path / "dist"
-    _run([sys.executable, "-m", "build", "--no-isolation", "--outdir", str(dist), str(source)], tmp_path, _environment())
+    build = _run([sys.executable, "-m", "build", "--no-isolation", "--outdir", str(dist), str(source)], tmp_path,
+                 _environment())
+    assert "Deprecat" not in build.stdout + build.stderr  # e.g. project.license as a table (PEP 639: an SPDX string)
     (wheel,) = dist.glob("odquad_gym-*.whl")
+    with zipfile.ZipFile(wheel) as archive:
+        names = archive.namelist()
+    # one top-level package, the project's own: agents/ is installed as odquad_gym.agents (setup.py)
+    assert {name.split("/")[0] for name in names if not name.split("/")[0].endswith(".dist-info")} == {"odquad_gym"}
+    assert "odquad_gym/agents/training.py" in names and any(name.endswith("licenses/LICENSE") for name in names)
     # 2. a fresh venv; it sees this interpreter's packages (the dependencies: torch, mujoco, ..., no downloads),
     # the wheel alone goes inside it
     prefix = tmp_path / "venv"
@@ -151,6 +161,7 @@ def test_wheel_installs_and_runs_outside_the_checkout(tmp_path):
     for key in ("odquad_gym", "agents", "configs"):
         assert Path(found[key]).is_relative_to(prefix), (key, found[key])  # the wheel's copy, not this checkout
     assert found["ids"] == dict.fromkeys(odquad_gym.ENVIRONMENTS, True)
+    assert not (Path(found["site"]) / "agents").exists()  # no top-level agents (e.g. openai-agents' name)
     config = Path(found["configs"]) / "ppo_residual_hover.yaml"
     train = _run(["odquad-train", "--config", str(config), "--total-timesteps", "256", "--no-progress-bar"], work, env)
     (run,) = (work / "runs").iterdir()

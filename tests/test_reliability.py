@@ -18,6 +18,9 @@ from agents import run_folder as rf
 from agents.training import main as train_main
 from tests.test_safety import cli_exit, manifest, one_line_error, quiet_train, write_config
 
+# the agents stack end to end (training runs, run folders, sweeps): CI runs it, the edit loop skips it
+pytestmark = pytest.mark.integration
+
 ROOT = Path(__file__).resolve().parent.parent
 EVAL_EVERY_ROLLOUT = {"freq": 128, "episodes": 1, "deterministic": True, "seed": 0}
 

@@ -50,6 +50,9 @@ from odquad_gym.config import MAX_YAML_BYTES, QUOTE_CHARS, load_yaml, parse_yaml
 from odquad_gym.params import ODQuadParams
 from tests.conftest import start_train_process, write_training_config
 
+# the agents stack end to end (training runs, run folders, sweeps): CI runs it, the edit loop skips it
+pytestmark = pytest.mark.integration
+
 ROOT = Path(__file__).resolve().parent.parent
 HOVER = "ODQuad-Hover-v0"
 SHORT = {"episode_duration": 0.5}

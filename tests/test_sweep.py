@@ -22,6 +22,9 @@ from agents import sweep as sw
 from agents.training import train
 from tests.conftest import write_training_config
 
+# the agents stack end to end (training runs, run folders, sweeps): CI runs it, the edit loop skips it
+pytestmark = pytest.mark.integration
+
 pytest.importorskip("ray")
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -28,6 +28,9 @@ from agents.config import CONFIG_DIR, load_config
 from agents.training import TrainingError, main, train
 from tests.conftest import start_train_process, write_training_config
 
+# the agents stack end to end (training runs, run folders, sweeps): CI runs it, the edit loop skips it
+pytestmark = pytest.mark.integration
+
 ROOT = Path(__file__).resolve().parent.parent
 torch.set_num_threads(1)
 
@@ -91,7 +94,19 @@ def test_smoke_residual_trains_and_compares(residual_run):
     assert info["versions"]["stable_baselines3"]
     assert (run_dir / rf.COMMAND_FILE).read_text() == "pytest\n"
     assert load_config(run_dir / rf.CONFIG_FILE)["total_timesteps"] == 2048
-    assert [e["timesteps"] for e in json.loads((run_dir / rf.EVAL_FILE).read_text())] == [1024, 2048]
+    history = json.loads((run_dir / rf.EVAL_FILE).read_text())
+    assert [e["timesteps"] for e in history] == [1024, 2048]
+    for entry in history:  # the task metrics of each evaluation (1 episode)
+        assert entry["episodes"] == 1 and entry["success_rate"] in (0.0, 1.0)
+        assert entry["pos_rms_mm"] > 0 and entry["att_rms_deg"] > 0
+        assert sum(entry["terminations"].values()) == 1 - entry["success_rate"]
+    # ... and in TensorBoard, per evaluation and per rollout
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    (events,) = (run_dir / rf.TENSORBOARD_DIR).glob("PPO_1/events.out.tfevents.*")
+    tags = set(EventAccumulator(str(events)).Reload().Tags()["scalars"])
+    for prefix in ("eval", "rollout"):
+        assert {f"{prefix}/success_rate", f"{prefix}/pos_rms_mm", f"{prefix}/att_rms_deg"} <= tags, tags
     # the final comparison of train.py: policy vs the analytic controller with and without compensation
     agents = residual_run.comparison["agents"]
     assert list(agents) == [ev.ANALYTIC, ev.ANALYTIC_NO_COMP, "run"]

@@ -54,7 +54,11 @@ def _fly_both(env_id, mode, overrides, steps, seed=11, autoreset=AutoresetMode.N
     return vector, singles, observations
 
 
-@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize(
+    "case",
+    # the grasp case flies a whole transport (7 s on 2 cores): CI runs it, the edit loop the three others
+    [pytest.param(c, marks=pytest.mark.integration) if c == "grasp_through_the_grasp" else c for c in sorted(CASES)],
+)
 def test_the_vector_env_is_n_single_envs_with_the_same_seeds(case):
     env_id, mode, overrides = CASES[case]
     steps = 700 if env_id == "ODQuad-GraspTransport-v0" else 160
@@ -213,6 +217,7 @@ def test_the_sb3_adapter_is_dummy_vec_env_of_the_single_envs():
     dummy.close()
 
 
+@pytest.mark.integration  # the comparison of agents/ (a minute of episodes on 2 cores)
 def test_the_batched_evaluation_runs_the_same_episodes_as_one_by_one():
     import io
 
