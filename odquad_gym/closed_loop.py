@@ -133,6 +133,7 @@ class ClosedLoop:
             applied = np.clip(baseline + correction, self._lower, self._upper)
         else:
             applied = baseline
+        self.controller.advance_lead(applied[0:4] if command is not None else baseline[0:4])
         thrusts_acting = self._rotor_estimate.value.copy()
         self._rotor_estimate.update(applied[0:4])
         eta = self.model.generalized_force(measurement.q, thrusts_acting, applied[4:6])

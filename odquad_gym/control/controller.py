@@ -59,8 +59,8 @@ class TwoLoopController:
         self.lag_lead_gain = (
             max(self.rotor_time_constant / cfg.rotor_lag_target - 1.0, 0.0) if cfg.rotor_lag_compensation else 0.0
         )
-        # the lag model run on the controller's own thrust commands: what they make now. The lead
-        # works on it, not on the applied command, so that a residual passes through whole.
+        # the lag model run on the controller's own thrust commands (advance_lead): what they make
+        # now. The lead works on it, not on the applied command, so that a residual passes whole.
         self.lead_state = self.rotor_lag_model()
         # the gains and bounds as 8-vectors in q order, read by the compiled loop too
         self.kp = np.concatenate([cfg.position.kp, cfg.attitude.kp, cfg.joints.kp])
@@ -163,9 +163,13 @@ class TwoLoopController:
         self.desired_generalized_force = desired
 
         # --- allocation, eq. (30)-(31)
-        command = self.allocate(q, thrust_total, desired[3:6], desired[6:8], rotation2, self.lead_state.value)
-        self.lead_state.update(command.thrusts)
-        return command
+        return self.allocate(q, thrust_total, desired[3:6], desired[6:8], rotation2, self.lead_state.value)
+
+    def advance_lead(self, thrusts: np.ndarray) -> None:
+        """Advance the lead's lag model by one period with the thrusts that stood for this
+        controller: its own command, also when a residual is added (so the residual is not
+        cancelled), or the command that replaced it (full actions), whose rotors are the ones there."""
+        self.lead_state.update(thrusts)
 
     def _pid(self, gamma: np.ndarray, error: np.ndarray, error_rate: np.ndarray, start: int, stop: int) -> np.ndarray:
         window = slice(start, stop)

@@ -548,10 +548,6 @@ def control(reference, policy_input, mode, buffers, ctrl):
     if abs(torque1) > max_torque:
         state[S.SATURATION_SUM + 5] += 1.0
 
-    rotor_blend = constants[K.ROTOR_BLEND]
-    for i in range(4):  # the lead's lag model advances with the controller's own thrusts
-        state[S.LEAD_ROTOR + i] = state[S.LEAD_ROTOR + i] + rotor_blend * (baseline[i] - state[S.LEAD_ROTOR + i])
-
     # --- policy input and saturation
     applied = state[S.APPLIED : S.APPLIED + 6]
     for i in range(6):
@@ -565,6 +561,13 @@ def control(reference, policy_input, mode, buffers, ctrl):
             value = _clip(value, constants[K.LOWER + i], constants[K.UPPER + i])
         applied[i] = value
         state[S.APPLIED_SUM + i] += value
+
+    # the lead's lag model advances with the controller's own thrusts, or with the command that
+    # replaced them (TwoLoopController.advance_lead)
+    rotor_blend = constants[K.ROTOR_BLEND]
+    for i in range(4):
+        own = applied[i] if mode == MODE_COMMAND else baseline[i]
+        state[S.LEAD_ROTOR + i] = state[S.LEAD_ROTOR + i] + rotor_blend * (own - state[S.LEAD_ROTOR + i])
 
     # --- observer, with the thrust acting now (controller-side rotor-lag estimate)
     thrusts_acting = scratch[B_VECTOR + 9, 0:4]
