@@ -240,6 +240,18 @@ def _solve_symmetric_positive(matrix, rhs, n, out):
 
 
 @njit(cache=True, fastmath=False)
+def _delay_line(state, start, counter, width, delay, values):
+    """Write ``values`` (``width`` of them) into the ring at ``state[start:]`` whose write count
+    is ``state[counter]``; returns the offset of the entry min(delay, samples so far) samples ago."""
+    count = int(state[counter])
+    write = count % HISTORY_SAMPLES
+    for i in range(width):
+        state[start + width * write + i] = values[i]
+    state[counter] = count + 1.0
+    return start + width * ((write - min(delay, count)) % HISTORY_SAMPLES)
+
+
+@njit(cache=True, fastmath=False)
 def true_attitude(qpos):
     """True RPY from the free joint's quaternion, as quat_to_rpy (normalized first)."""
     w, x, y, z = qpos[3], qpos[4], qpos[5], qpos[6]
@@ -260,12 +272,7 @@ def measure(qpos, qvel, noise, constants, state):
     pose = (qpos[0], qpos[1], qpos[2], true_rpy[0], true_rpy[1], true_rpy[2], qvel[0], qvel[1], qvel[2])
     latency = int(constants[K.LATENCY_SAMPLES])
     if latency > 0:  # SensorModel._delayed_pose: the pose of min(latency, samples so far) samples ago
-        count = int(state[S.HISTORY_COUNT])
-        write = count % HISTORY_SAMPLES
-        for i in range(9):
-            state[S.POSE_HISTORY + 9 * write + i] = pose[i]
-        read = S.POSE_HISTORY + 9 * ((write - min(latency, count)) % HISTORY_SAMPLES)
-        state[S.HISTORY_COUNT] = count + 1.0
+        read = _delay_line(state, S.POSE_HISTORY, S.HISTORY_COUNT, 9, latency, pose)
         pose = (state[read], state[read + 1], state[read + 2], state[read + 3], state[read + 4], state[read + 5],
                 state[read + 6], state[read + 7], state[read + 8])
 
@@ -623,12 +630,7 @@ def _observer_update(q, qd, eta, mass, gravity, params, constants, state, scratc
             state[S.GENERALIZED + k] = acc
     delay = int(constants[K.OBSERVER_DELAY])
     if delay > 0:  # MomentumObserver's input delay: translational eta of min(delay, samples so far) samples ago
-        count = int(state[S.ETA_COUNT])
-        write = count % HISTORY_SAMPLES
-        for i in range(3):
-            state[S.ETA_HISTORY + 3 * write + i] = eta[i]
-        read = S.ETA_HISTORY + 3 * ((write - min(delay, count)) % HISTORY_SAMPLES)
-        state[S.ETA_COUNT] = count + 1.0
+        read = _delay_line(state, S.ETA_HISTORY, S.ETA_COUNT, 3, delay, eta)
         for i in range(3):
             eta[i] = state[read + i]
     for i in range(8):
