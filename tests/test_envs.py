@@ -487,3 +487,15 @@ def test_record_refuses_an_unknown_format_before_rendering(tmp_path):
 
     with pytest.raises(ValueError, match="ending in one of"):
         record("ODQuad-Hover-v0", tmp_path / "episode.avi", seconds=0.1)
+
+
+def test_the_envs_page_is_the_generated_reference_of_every_id():
+    """docs/envs.md is `python -m odquad_gym.envs.reference --out docs/envs.md`: every registered
+    id with its spaces, rates and episode length, and the class docstring (the spec)."""
+    from pathlib import Path
+
+    from odquad_gym.envs import reference
+
+    page = (Path(__file__).resolve().parent.parent / "docs" / "envs.md").read_text()
+    assert page == reference.render(), "docs/envs.md is stale: python -m odquad_gym.envs.reference --out docs/envs.md"
+    assert all(f"`{env_id}`" in page for env_id in reference.registered_ids()) and len(reference.registered_ids()) == 6

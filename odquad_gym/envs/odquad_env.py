@@ -76,9 +76,10 @@ class ODQuadEnv(gym.Env):
     **Timing.** Physics and controller at 1 kHz (plant timestep 1e-3 s); the policy acts
     at ``policy_rate_hz`` (must divide 1000; ``None``, the default, is the action mode's
     rate, ``odquad_gym.POLICY_RATE_HZ``: 50 Hz residual, 500 Hz full: a full-mode policy
-    is the stabilizing controller, and the analytic controller itself, driven through the
-    full-action interface, completes 10 % of Hover episodes at 50 Hz and 100 % of Hover
-    and GraspTransport at 500 Hz). ``env.unwrapped.dt`` is the policy period (0.02 s
+    is the stabilizing controller; with the baseline before the rotor-lag lead, the analytic
+    controller driven through the full-action interface completed 10 % of Hover episodes at
+    50 Hz and 100 % of Hover and GraspTransport at 500 Hz; with the lead it completes 85 %
+    of GraspTransport at 500 Hz, 100 % with ``rotor_lag_compensation`` off). ``env.unwrapped.dt`` is the policy period (0.02 s
     residual, 0.002 s full). The action is held for the ``1000 / policy_rate_hz`` control
     steps of the period; the baseline controller and the observer run at every one.
     The wind force is updated, and faults start, at the start of each policy period.
