@@ -177,7 +177,7 @@ def markdown_rows(label: str, result: Mapping[str, Any]) -> list[str]:
 
 
 def markdown_table(results: Mapping[str, Mapping[str, Any]]) -> str:
-    """The README's results table: the rows of each ``sweep_evaluation.json`` content in
+    """The results table of docs/results.md: the rows of each ``sweep_evaluation.json`` content in
     ``results`` (label -> content) under one header."""
     return "\n".join([MARKDOWN_HEADER, *(line for label, result in results.items() for line in markdown_rows(label, result))])
 

@@ -499,3 +499,16 @@ def test_the_envs_page_is_the_generated_reference_of_every_id():
     page = (Path(__file__).resolve().parent.parent / "docs" / "envs.md").read_text()
     assert page == reference.render(), "docs/envs.md is stale: python -m odquad_gym.envs.reference --out docs/envs.md"
     assert all(f"`{env_id}`" in page for env_id in reference.registered_ids()) and len(reference.registered_ids()) == 6
+
+
+def test_the_readme_quick_api_runs_as_written(capsys):
+    """The README's quick API is a script that runs in seconds; here it runs verbatim."""
+    import re
+    from pathlib import Path
+
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    section = readme[readme.index("## Quick API"):]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    exec(compile(code, "README.md quick API", "exec"), {})
+    printed = capsys.readouterr().out
+    assert "(44,)" in printed and "(4, 44)" in printed

@@ -1,6 +1,6 @@
 """Imports point down the layers: a module imports from its own layer or a lower one, never a higher one.
 
-The layers, bottom up (the README's "data flows one way"):
+The layers, bottom up (docs/concepts.md, "data flows one way"):
 
 1. ``params``, ``rotations``, ``config`` (validators), ``cli`` (argument types on them), ``outputs``, and the
    package's ``__init__`` (registration)
@@ -45,7 +45,7 @@ def layer_of(module: str) -> int:
         for name in names:
             if (module == name or module.startswith(name + ".")) and len(name) > best:
                 best, found = len(name), index
-    assert found is not None, f"{module}: in no layer; add it to LAYERS (and to the README's list)"
+    assert found is not None, f"{module}: in no layer; add it to LAYERS (and to docs/concepts.md's list)"
     return found
 
 

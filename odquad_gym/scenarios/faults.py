@@ -8,7 +8,7 @@ noise and gusts act from the start, a gust at a random time), flown with the zer
 residual on ``--seeds`` episode seeds. An episode survives when it is not terminated.
 The worst position and attitude errors are taken from the onset on (from ``ONSET_S``,
 after the initial transient, for what acts from the start). Writes ``faults.json`` and
-``faults.md`` (the README's table).
+``faults.md`` (the table of docs/robustness.md).
 """
 
 from __future__ import annotations
