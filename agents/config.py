@@ -27,6 +27,7 @@ refused with a hint to write ``3.0e-4``.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from itertools import pairwise
 from pathlib import Path
 from typing import Any
 
@@ -252,7 +253,7 @@ def policy_parameters(net_arch: list[int] | Mapping[str, list[int]], observation
 
     def chain(sizes: list[int], out: int) -> int:
         widths = [observation_size, *sizes, out]
-        return sum((a + 1) * b for a, b in zip(widths[:-1], widths[1:]))
+        return sum((a + 1) * b for a, b in pairwise(widths))
 
     return chain(pi, action_size) + chain(vf, 1) + action_size
 

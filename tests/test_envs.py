@@ -508,7 +508,7 @@ def test_the_readme_quick_api_runs_as_written(capsys):
 
     readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
     section = readme[readme.index("## Quick API"):]
-    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
-    exec(compile(code, "README.md quick API", "exec"), {})
+    code = re.search(r"```python\n(.*?)```", section, re.DOTALL).group(1)
+    exec(compile(code, "README.md quick API", "exec"), {})  # noqa: S102 - the README's own code
     printed = capsys.readouterr().out
     assert "(44,)" in printed and "(4, 44)" in printed
