@@ -11,6 +11,7 @@ working directory.
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -56,4 +57,15 @@ def check_writable(folder: str | os.PathLike) -> None:
                 pass
 
 
-__all__ = ["DEFAULT_OUTPUT_DIR", "OUTPUT_DIR_ENV", "check_writable", "output_root", "timestamped"]
+def write_json(path: str | os.PathLike, data, indent: int = 2) -> Path:
+    """Write ``data`` as JSON to ``path`` (its folder made), through a temporary file that
+    replaces it, so that a reader never meets a half-written file; returns the absolute path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temporary = path.with_suffix(path.suffix + ".tmp")
+    temporary.write_text(json.dumps(data, indent=indent))
+    temporary.replace(path)
+    return path.resolve()
+
+
+__all__ = ["DEFAULT_OUTPUT_DIR", "OUTPUT_DIR_ENV", "check_writable", "output_root", "timestamped", "write_json"]

@@ -103,6 +103,15 @@ class SensorNoise:
         return cls(0.0, 0.0, 0.0, 0.0, 0.0, 1e6)
 
 
+def filtered_difference(rate: np.ndarray, previous: np.ndarray | None, sample: np.ndarray, blend: float,
+                        period: float) -> np.ndarray:
+    """One step of a first-order low-pass of the finite difference (the encoders' and the motion
+    capture's rate filters): the new rate; at the first sample (no previous one) the rate stays."""
+    if previous is None:
+        return rate
+    return rate + blend * ((sample - previous) / period - rate)
+
+
 FAULT_DRAWS = 4  # uniforms per sample: dropout, outlier, outlier axis, outlier sign
 
 
@@ -190,18 +199,16 @@ class SensorModel:
         qd_meas = np.empty(8)
         qd_meas[0:3] = pose[6:9] + n.linear_velocity_std * rng.standard_normal(3)  # drawn either way: one stream
         if n.velocity_from_mocap:
-            if self._previous_position is not None:
-                difference = (q_meas[0:3] - self._previous_position) / self.sample_period
-                self._velocity = self._velocity + self.velocity_blend * (difference - self._velocity)
+            self._velocity = filtered_difference(self._velocity, self._previous_position, q_meas[0:3],
+                                                 self.velocity_blend, self.sample_period)
             self._previous_position = q_meas[0:3].copy()
             qd_meas[0:3] = self._velocity
         body_rate = body_rate_matrix(q[3:6]) @ qd[3:6] + n.angular_velocity_std * rng.standard_normal(3)
         # the gyro measures body rates; RPY rates follow from the *measured* attitude
         world_rate = rpy_to_matrix(q_meas[3:6]) @ body_rate
         qd_meas[3:6] = np.linalg.solve(euler_rate_matrix(q_meas[3:6]), world_rate)
-        if self._previous_joints is not None:
-            difference = (q_meas[6:8] - self._previous_joints) / self.sample_period
-            self._joint_rate = self._joint_rate + self.rate_blend * (difference - self._joint_rate)
+        self._joint_rate = filtered_difference(self._joint_rate, self._previous_joints, q_meas[6:8], self.rate_blend,
+                                               self.sample_period)
         self._previous_joints = q_meas[6:8].copy()
         qd_meas[6:8] = self._joint_rate
         return Measurement(q_meas, qd_meas)

@@ -20,7 +20,6 @@ actuator, ``saturated`` lists it (the map is then only piecewise smooth there).
 
 from __future__ import annotations
 
-import json
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -31,6 +30,7 @@ import numpy as np
 from odquad_gym import cli
 from odquad_gym.fast import loop_kernels as kernels
 from odquad_gym.fast.closed_loop import build_loop
+from odquad_gym.outputs import write_json
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import SceneGeometry
 from odquad_gym.sensors import SensorNoise
@@ -301,10 +301,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         print(f"{r['name']:<20} {r['compensation']!s:<5} {r['motor_lag']!s:<5} {r['spectral_radius']:9.6f}  "
               + modes_text + ("" if r["at_trim"] else f"  [not at trim: drift {r['trim_drift']:.1e}]"))
     if args.out is not None:
-        args.out.mkdir(parents=True, exist_ok=True)
-        path = args.out / "linearization.json"
-        path.write_text(json.dumps(results, indent=1))
-        print(f"wrote {path.resolve()}")
+        print(f"wrote {write_json(args.out / 'linearization.json', results, indent=1)}")
     return results
 
 

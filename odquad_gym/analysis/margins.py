@@ -24,7 +24,6 @@ and the former default. Writes ``margins.json`` and ``stability_region.png``.
 
 from __future__ import annotations
 
-import json
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -35,6 +34,7 @@ from odquad_gym import cli
 from odquad_gym.analysis.linearize import LinearizedLoop, PlantChange, TrimPoint, default_trims, modes
 from odquad_gym.config import CONFIG_DIR
 from odquad_gym.control import ControllerConfig
+from odquad_gym.outputs import write_json
 from odquad_gym.sensors import MAX_POSE_LATENCY
 
 SAMPLE_PERIOD = 1e-3  # s, the loop's control period: latencies are whole samples of it
@@ -176,9 +176,7 @@ def main(argv: list[str] | None = None) -> dict:
                                  "spectral_radius": {name: rho.tolist() for name, rho in regions.items()}}
             plot_regions(regions, args.out / "stability_region.png")
             print(f"wrote {(args.out / 'stability_region.png').resolve()}")
-        path = args.out / "margins.json"
-        path.write_text(json.dumps(results, indent=1))
-        print(f"wrote {path.resolve()}")
+        print(f"wrote {write_json(args.out / 'margins.json', results, indent=1)}")
     return results
 
 

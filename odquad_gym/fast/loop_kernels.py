@@ -252,6 +252,19 @@ def _delay_line(state, start, counter, width, delay, values):
 
 
 @njit(cache=True, fastmath=False)
+def _filtered_difference(state, sample, previous, rate, output, size, blend, period):
+    """sensors.filtered_difference on ``size`` state entries from offset ``sample``: the rates at
+    ``rate`` advance (from the second sample on, ``S.HAVE_PREVIOUS``), ``previous`` keeps the
+    sample, ``output`` reports the rates."""
+    for i in range(size):
+        value = state[sample + i]
+        if state[S.HAVE_PREVIOUS] != 0.0:
+            state[rate + i] = state[rate + i] + blend * ((value - state[previous + i]) / period - state[rate + i])
+        state[previous + i] = value
+        state[output + i] = state[rate + i]
+
+
+@njit(cache=True, fastmath=False)
 def true_attitude(qpos):
     """True RPY from the free joint's quaternion, as quat_to_rpy (normalized first)."""
     w, x, y, z = qpos[3], qpos[4], qpos[5], qpos[6]
@@ -295,15 +308,10 @@ def measure(qpos, qvel, noise, constants, state):
             state[S.PREVIOUS_POSE + i] = state[S.Q + i]
         state[S.HAVE_POSE] = 1.0
 
+    period = constants[K.SAMPLE_PERIOD]
     velocity_blend = constants[K.VELOCITY_BLEND]
     if velocity_blend != 0.0:  # SensorModel's velocity from the motion capture
-        for i in range(3):
-            position = state[S.Q + i]
-            if state[S.HAVE_PREVIOUS] != 0.0:
-                difference = (position - state[S.PREVIOUS_POSITION + i]) / constants[K.SAMPLE_PERIOD]
-                state[S.MOCAP_VELOCITY + i] += velocity_blend * (difference - state[S.MOCAP_VELOCITY + i])
-            state[S.PREVIOUS_POSITION + i] = position
-            state[S.QD + i] = state[S.MOCAP_VELOCITY + i]
+        _filtered_difference(state, S.Q, S.PREVIOUS_POSITION, S.MOCAP_VELOCITY, S.QD, 3, velocity_blend, period)
 
     # gyro: MuJoCo's qvel[3:6] is the platform-frame rate, the reference's E(q) qd
     b0 = qvel[3] + sw * noise[11]
@@ -321,15 +329,7 @@ def measure(qpos, qvel, noise, constants, state):
     state[S.QD + 4] = -sp_ * w0 + cp * w1
     state[S.QD + 5] = w2 + st * roll_rate
 
-    period = constants[K.SAMPLE_PERIOD]
-    blend = constants[K.RATE_BLEND]
-    for i in range(2):
-        angle = state[S.Q + 6 + i]
-        if state[S.HAVE_PREVIOUS] != 0.0:
-            difference = (angle - state[S.PREVIOUS_JOINTS + i]) / period
-            state[S.JOINT_RATE + i] = state[S.JOINT_RATE + i] + blend * (difference - state[S.JOINT_RATE + i])
-        state[S.PREVIOUS_JOINTS + i] = angle
-        state[S.QD + 6 + i] = state[S.JOINT_RATE + i]
+    _filtered_difference(state, S.Q + 6, S.PREVIOUS_JOINTS, S.JOINT_RATE, S.QD + 6, 2, constants[K.RATE_BLEND], period)
     state[S.HAVE_PREVIOUS] = 1.0
 
 
@@ -503,7 +503,7 @@ def control(reference, policy_input, mode, buffers, ctrl):
     allocation = constants[K.ALLOCATION : K.ALLOCATION + 16]
     lead = constants[K.LEAD_GAIN]
     wrench_acting = scratch[B_VECTOR + 9, 0:4]
-    if lead > 0.0:  # rotor-lag lead: w + g (w - N x), x the thrusts acting (eq. in TwoLoopController.allocate)
+    if lead > 0.0:  # rotor-lag lead: w + g (w - N x), x the lead's lag model (TwoLoopController.allocate)
         for i in range(4):
             acc = 0.0
             for j in range(4):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,6 +14,7 @@ from odquad_gym.closed_loop import ClosedLoop
 from odquad_gym.config import parse_yaml
 from odquad_gym.control import ControllerConfig
 from odquad_gym.control.config import merge_settings
+from odquad_gym.outputs import write_json
 from odquad_gym.rotations import wrap_angle
 from odquad_gym.sensors import SensorNoise
 
@@ -128,12 +128,7 @@ def error_sizes(info: dict) -> tuple[float, float, float]:
 
 
 def write_metrics(out: Path, metrics: dict) -> Path:
-    out.mkdir(parents=True, exist_ok=True)
-    path = out / "metrics.json"
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(metrics, indent=2))
-    tmp.replace(path)
-    return path
+    return write_json(out / "metrics.json", metrics)
 
 
 def positive_int(text: str) -> int:

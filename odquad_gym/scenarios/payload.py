@@ -15,13 +15,13 @@ masses up to it; it was run with the limit at the thrust bound to find it). Writ
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from odquad_gym import cli
+from odquad_gym.outputs import write_json
 from odquad_gym.scenarios.common import zero_residual_infos
 
 COM_OFFSET_BOUND = [0.05, 0.05, 0.05]  # m, the schema's bound of object_com_offset_max
@@ -69,10 +69,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         print(f"object {mass:.2f} kg: carried {row['carried']}/{row['episodes']}" + (f"; lost at {lost}" if lost else ""),
               flush=True)
     if args.out is not None:
-        folder = Path(args.out)
-        folder.mkdir(parents=True, exist_ok=True)
-        (folder / "payload.json").write_text(json.dumps(results, indent=1))
-        print(f"wrote {(folder / 'payload.json').resolve()}")
+        print(f"wrote {write_json(Path(args.out) / 'payload.json', results, indent=1)}")
     return results
 
 
