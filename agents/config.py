@@ -47,7 +47,7 @@ from odquad_gym.config import (
     quote,
 )
 
-DEFAULT_CONFIG = CONFIG_DIR / "ppo_residual_grasp.yaml"
+DEFAULT_CONFIG = CONFIG_DIR / "ppo_residual_hover_mismatch.yaml"
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
 VEC_ENVS = ("batched", "dummy", "subproc")

@@ -21,7 +21,7 @@ from agents import BaselineAgent, IncompatibleRunError, RunFolderError
 from agents import comparison as ev
 from agents import evaluate as evaluate_cli
 from agents import run_folder as rf
-from agents.config import CONFIG_DIR, SCHEMA, load_config, validate_config
+from agents.config import CONFIG_DIR, DEFAULT_CONFIG, SCHEMA, load_config, validate_config
 
 # the agents stack end to end (training runs, run folders, sweeps): CI runs it, the edit loop skips it
 pytestmark = pytest.mark.integration
@@ -272,14 +272,17 @@ def test_shipped_configs_validate_and_are_fully_explicit():
         "ppo_residual_track.yaml",
         "ppo_full_grasp.yaml",
         "ppo_residual_hover.yaml",
+        "ppo_residual_hover_mismatch.yaml",
     } <= names
     for path in SHIPPED:
         raw = yaml.safe_load(path.read_text())
         assert set(raw) == set(SCHEMA), path.name
         config = load_config(path)
         assert config["env_id"] in gym.registry
-    default = load_config(CONFIG_DIR / "ppo_residual_grasp.yaml")
-    assert default["env_id"] == "ODQuad-GraspTransport-v0" and default["action_mode"] == "residual"
+    # the main job (python train.py): the residual on a plant the controller does not know
+    default = load_config(DEFAULT_CONFIG)
+    assert default["env_id"] == "ODQuad-Hover-v0" and default["action_mode"] == "residual"
+    assert default["env_overrides"]["model_mismatch"]["enabled"] is True
 
 
 @pytest.mark.parametrize(
