@@ -1,32 +1,17 @@
-"""Training configs (``configs/ppo_*.yaml``): schema, validation, CLI overrides.
+"""Training configs (``configs/ppo_*.yaml``): one flat YAML mapping, rl-baselines3-zoo style.
 
-A config is one flat YAML mapping in the style of rl-baselines3-zoo: the PPO
-hyperparameters as top-level keys with the env and run settings beside them. Every
-key is required (no hidden defaults), unknown keys are refused, and every value is
-checked; errors are ``ValueError`` naming the key (``normalize.clip_obs: ...``).
-Nothing is ever ``eval``'ed:
-
-* schedules (``learning_rate``, ``clip_range``, ``clip_range_vf``) are a number
-  (constant) or a mapping ``{type: constant, value: x}`` /
-  ``{type: linear, initial: x, final: y}`` (linear in the training progress, from
-  ``initial`` at step 0 to ``final`` at ``total_timesteps``);
-* ``policy_kwargs.activation_fn`` is a name from :data:`ACTIVATIONS`;
-* ``policy_kwargs.net_arch`` is a list of layer sizes (shared by actor and critic) or
-  ``{pi: [...], vf: [...]}``;
-* ``policy_init`` sets the final action layer after SB3 built the policy:
-  ``action_net_gain`` (orthogonal init gain of its weights; SB3's own is 0.01;
-  ``null`` keeps SB3's) and ``action_net_bias`` (``zero``, ``hover`` = the full-mode
-  action of the hover thrust, or 6 numbers). With ``log_std_init`` this makes an
-  untrained residual policy's mean action ~1e-3 (the analytic controller within
-  ~1 mN) and its exploration noise moderate.
-
-Numbers written as ``3e-4`` (no dot) are *strings* to YAML 1.1 (PyYAML); they are
-refused with a hint to write ``3.0e-4``.
+Every key is required, unknown keys are refused, every value is checked; errors are
+``ValueError`` naming the key (``normalize.clip_obs: ...``). Nothing is ``eval``'ed: a
+schedule is a number or ``{type: constant, value}`` / ``{type: linear, initial, final}``,
+``activation_fn`` a name, ``net_arch`` a list of sizes or ``{pi, vf}``. ``policy_init`` sets
+the final action layer (``action_net_gain``: orthogonal gain, null keeps SB3's;
+``action_net_bias``: ``zero``, ``hover`` or 6 numbers). ``3e-4`` (no dot) is a string to
+YAML 1.1 and is refused with a hint to write ``3.0e-4``. docs/training.md lists the keys.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from itertools import pairwise
 from pathlib import Path
 from typing import Any
@@ -34,62 +19,41 @@ from typing import Any
 import numpy as np
 import yaml
 
-from odquad_gym.config import (
-    CONFIG_DIR,
-    Validator,
-    boolean,
-    choice,
-    did_you_mean,
-    integer,
-    load_yaml,
-    number,
-    optional,
-    quote,
-)
+from odquad_gym.config import CONFIG_DIR, boolean, choice, did_you_mean, integer, load_yaml, number, optional, quote
 
 DEFAULT_CONFIG = CONFIG_DIR / "ppo_residual_grasp.yaml"
+Validator = Callable[[str, Any], Any]
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
 VEC_ENVS = ("batched", "dummy", "subproc")
-ACTION_MODES = ("residual", "full")
-POLICIES = ("MlpPolicy",)
-DEVICES = ("cpu", "auto", "cuda")
 MAX_SEED = 2**31 - 1
 MAX_ENVS = 256
-# SB3 and TensorBoard keep step counters in int64; these bounds keep every sum of them far from overflow
-MAX_TIMESTEPS = 2**53
+MAX_TIMESTEPS = 2**53  # SB3 and TensorBoard count steps in int64: sums of these stay far from overflow
 MAX_EPISODE_STEPS = 2**31 - 1
-# torch stores tensors uncompressed, so the file size bounds what loading allocates; a
-# policy of the configs is < 1 MB, the largest net_arch allowed (4096-wide) < 1 GiB.
+# torch stores tensors uncompressed: the file size bounds what loading allocates (a config's policy is < 1 MB)
 MAX_ARTIFACT_BYTES = 1 << 30
-# The first checkpoint of a session is at its first rollout's end; later ones every
-# checkpoint_freq steps and every checkpoint_minutes of wall-clock time (a week at most).
-MAX_CHECKPOINT_MINUTES = 7 * 24 * 60.0
-MAX_LEARNING_RATE = 1.0  # Adam's step size; PPO's are ~1e-4 (1e300 trained NaNs)
-# SB3's rollout buffer: per env step the observation, the action and 6 more float32 (reward, return,
-# episode start, value, log-probability, advantage); bounded like every other allocation of a run
-MAX_ROLLOUT_BYTES = 1 << 30
-# policy.pt: the weights and Adam's two moments of each, float32
-POLICY_FILE_BYTES_PER_PARAMETER = 12
+MAX_ROLLOUT_BYTES = 1 << 30  # SB3's rollout buffer: per step the observation, the action and 6 float32
+POLICY_FILE_BYTES_PER_PARAMETER = 12  # policy.pt: each weight and Adam's two moments, float32
 OBSERVATION_SIZE_BOUND = 128  # the envs' observations have 44 values
-ACTION_SIZE = 6  # both action modes
-ENV_PREFIX = "ODQuad-"  # a training config trains on this project's envs only (run.json, evaluate)
+ACTION_SIZE = 6
+ENV_PREFIX = "ODQuad-"
+CLI_OVERRIDES = ("total_timesteps", "seed", "n_envs", "vec_env")
+# gym.make arguments that the run's own keys set (an override would switch task or mode under the id's limit)
+RESERVED_OVERRIDES = {"task": "env_id", "env_id": "env_id", "action_mode": "action_mode",
+                      "max_episode_steps": "max_episode_steps"}
 
 
-# ------------------------------------------------------------------ validators
-# The scalar validators (number, integer, boolean, choice, optional) are odquad_gym.config's;
-# the ones below are the training config's own structures.
-def mapping(schema: Mapping[str, Validator], required: bool = True) -> Validator:
+def mapping(schema: Mapping[str, Validator]) -> Validator:
     def check(key: str, value: Any) -> dict:
         if not isinstance(value, Mapping):
             raise ValueError(f"{key}: expected a mapping with keys {sorted(schema)}, got {quote(value)}")
-        return check_section(value, schema, key, required)
+        return check_section(value, schema, key)
 
     return check
 
 
 def schedule(low: float = 0.0, high: float = np.inf) -> Validator:
-    """A number or {type: constant, value} / {type: linear, initial, final}; returned as that mapping."""
+    """A number or {type: constant, value} / {type: linear, initial, final}."""
     positive = number(low, high, low_open=True)
 
     def check(key: str, value: Any) -> float | dict:
@@ -112,15 +76,13 @@ def layers(key: str, value: Any) -> list[int]:
 
 
 def net_arch(key: str, value: Any) -> list[int] | dict[str, list[int]]:
-    if isinstance(value, Mapping):
-        return check_section(value, {"pi": layers, "vf": layers}, key)
-    return layers(key, value)
+    return check_section(value, {"pi": layers, "vf": layers}, key) if isinstance(value, Mapping) else layers(key, value)
 
 
 def action_bias(key: str, value: Any) -> str | list[float]:
     if isinstance(value, str):
         return choice("zero", "hover")(key, value)
-    if not isinstance(value, list) or len(value) != 6:
+    if not isinstance(value, list) or len(value) != ACTION_SIZE:
         raise ValueError(f"{key}: expected 'zero', 'hover' or a list of 6 numbers in [-1, 1], got {quote(value)}")
     return [number(-1.0, 1.0)(f"{key}[{i}]", v) for i, v in enumerate(value)]
 
@@ -136,12 +98,6 @@ def env_id(key: str, value: Any) -> str:
     return value
 
 
-# gym.make arguments that are not env config keys: the run config's own key sets each
-# (an override of them would switch the task or the mode under the id's time limit)
-RESERVED_OVERRIDES = {"task": "env_id", "env_id": "env_id", "action_mode": "action_mode",
-                      "max_episode_steps": "max_episode_steps"}
-
-
 def env_overrides(key: str, value: Any) -> dict:
     if value is None:
         return {}
@@ -155,48 +111,29 @@ def env_overrides(key: str, value: Any) -> dict:
     return overrides
 
 
-# ------------------------------------------------------------------ schema
 SCHEMA: dict[str, Validator] = {
-    # --- environment
     "env_id": env_id,
-    "action_mode": choice(*ACTION_MODES),
+    "action_mode": choice("residual", "full"),
     "env_overrides": env_overrides,
     "max_episode_steps": optional(integer(1, MAX_EPISODE_STEPS)),
-    # --- run
     "seed": integer(0, MAX_SEED),
     "total_timesteps": integer(1, MAX_TIMESTEPS),
     "n_envs": integer(1, MAX_ENVS),
     "vec_env": choice(*VEC_ENVS),
     "torch_threads": optional(integer(1, 256)),
-    "device": choice(*DEVICES),  # cuda needs a GPU where it trains (agents.training), not where it is read
+    "device": choice("cpu", "auto", "cuda"),  # cuda needs a GPU where it trains, not where it is read
     "verbose": integer(0, 2),
-    "normalize": mapping(
-        {
-            "obs": boolean(),
-            "reward": boolean(),
-            "clip_obs": number(0.0, low_open=True),
-            "clip_reward": number(0.0, low_open=True),
-        }
-    ),
-    "eval": mapping(
-        {
-            "freq": integer(0),  # total env steps between evaluations; 0 = off
-            "episodes": integer(1),
-            "deterministic": boolean(),
-            "seed": integer(0, MAX_SEED),
-        }
-    ),
+    "normalize": mapping({"obs": boolean(), "reward": boolean(), "clip_obs": number(0.0, low_open=True),
+                          "clip_reward": number(0.0, low_open=True)}),
+    # freq: total env steps between evaluations, 0 = off
+    "eval": mapping({"freq": integer(0), "episodes": integer(1), "deterministic": boolean(),
+                     "seed": integer(0, MAX_SEED)}),
     "checkpoint_freq": integer(0, MAX_TIMESTEPS),  # total env steps between checkpoints; 0 = off
-    "checkpoint_minutes": number(0.0, MAX_CHECKPOINT_MINUTES),  # wall-clock minutes between checkpoints; 0 = off
-    "comparison": mapping(
-        {
-            "episodes": integer(0),  # train.py's final comparison; 0 = skip
-            "seed": integer(0, MAX_SEED),
-        }
-    ),
-    # --- PPO (stable_baselines3.PPO keyword arguments)
-    "policy": choice(*POLICIES),
-    "learning_rate": schedule(high=MAX_LEARNING_RATE),
+    "checkpoint_minutes": number(0.0, 7 * 24 * 60.0),  # wall-clock minutes between checkpoints; 0 = off
+    "comparison": mapping({"episodes": integer(0), "seed": integer(0, MAX_SEED)}),  # train.py's final table
+    # stable_baselines3.PPO's keyword arguments
+    "policy": choice("MlpPolicy"),
+    "learning_rate": schedule(high=1.0),  # Adam's step size: PPO's are ~1e-4 (1e300 trained NaNs)
     "n_steps": integer(1),
     "batch_size": integer(1),
     "n_epochs": integer(1),
@@ -211,40 +148,22 @@ SCHEMA: dict[str, Validator] = {
     "use_sde": boolean(),
     "sde_sample_freq": integer(-1),
     "target_kl": optional(number(0.0, low_open=True)),
-    "policy_kwargs": mapping(
-        {
-            "net_arch": net_arch,
-            "activation_fn": choice(*ACTIVATIONS),
-            "log_std_init": number(-20.0, 5.0),
-            "ortho_init": boolean(),
-        }
-    ),
-    "policy_init": mapping(
-        {
-            "action_net_gain": optional(number(0.0)),
-            "action_net_bias": action_bias,
-        }
-    ),
+    "policy_kwargs": mapping({"net_arch": net_arch, "activation_fn": choice(*ACTIVATIONS),
+                              "log_std_init": number(-20.0, 5.0), "ortho_init": boolean()}),
+    "policy_init": mapping({"action_net_gain": optional(number(0.0)), "action_net_bias": action_bias}),
 }
 
-CLI_OVERRIDES = ("total_timesteps", "seed", "n_envs", "vec_env")
 
-
-def check_section(
-    data: Mapping[str, Any], schema: Mapping[str, Validator], where: str, required: bool = True
-) -> dict[str, Any]:
+def check_section(data: Mapping[str, Any], schema: Mapping[str, Validator], where: str) -> dict[str, Any]:
     prefix = f"{where}." if where else ""
     unknown = sorted(set(map(str, data)) - set(schema))
     if unknown:
-        raise ValueError(
-            f"{prefix}{quote(unknown[0])[1:-1]}: unknown key{did_you_mean(unknown[0], schema)}; "
-            f"allowed keys{' in ' + where if where else ''}: {sorted(schema)}"
-        )
-    if required:
-        missing = [key for key in schema if key not in data]
-        if missing:
-            raise ValueError(f"{prefix}{missing[0]}: missing key (every key is explicit in a training config)")
-    return {key: schema[key](f"{prefix}{key}", data[key]) for key in schema if key in data}
+        raise ValueError(f"{prefix}{quote(unknown[0])[1:-1]}: unknown key{did_you_mean(unknown[0], schema)}; "
+                         f"allowed keys{' in ' + where if where else ''}: {sorted(schema)}")
+    missing = [key for key in schema if key not in data]
+    if missing:
+        raise ValueError(f"{prefix}{missing[0]}: missing key (every key is explicit in a training config)")
+    return {key: schema[key](f"{prefix}{key}", data[key]) for key in schema}
 
 
 def policy_parameters(net_arch: list[int] | Mapping[str, list[int]], observation_size: int, action_size: int) -> int:
@@ -252,27 +171,9 @@ def policy_parameters(net_arch: list[int] | Mapping[str, list[int]], observation
     pi, vf = (net_arch["pi"], net_arch["vf"]) if isinstance(net_arch, Mapping) else (net_arch, net_arch)
 
     def chain(sizes: list[int], out: int) -> int:
-        widths = [observation_size, *sizes, out]
-        return sum((a + 1) * b for a, b in pairwise(widths))
+        return sum((a + 1) * b for a, b in pairwise([observation_size, *sizes, out]))
 
     return chain(pi, action_size) + chain(vf, 1) + action_size
-
-
-def check_policy_size(config: Mapping[str, Any], where: str) -> None:
-    """ValueError if the policy's ``policy.pt`` would be larger than resume and evaluate read (1 GiB).
-
-    policy.pt holds every parameter and Adam's two moments of it, float32: 12 bytes a
-    parameter. The env's observation is taken as :data:`OBSERVATION_SIZE_BOUND` values
-    (the envs have 44), so the bound holds without building the env.
-    """
-    parameters = policy_parameters(config["policy_kwargs"]["net_arch"], OBSERVATION_SIZE_BOUND, ACTION_SIZE)
-    size = POLICY_FILE_BYTES_PER_PARAMETER * parameters
-    if size > MAX_ARTIFACT_BYTES:
-        raise ValueError(
-            f"{where}: policy_kwargs.net_arch: {quote(config['policy_kwargs']['net_arch'])} has {parameters} "
-            f"parameters: its policy.pt would be ~{size / 2**30:.2f} GiB, more than the "
-            f"{MAX_ARTIFACT_BYTES / 2**30:g} GiB that --resume and evaluate read; use fewer or narrower layers"
-        )
 
 
 def validate_config(raw: Mapping[str, Any], where: str = "config") -> dict[str, Any]:
@@ -288,15 +189,20 @@ def validate_config(raw: Mapping[str, Any], where: str = "config") -> dict[str, 
         raise ValueError(f"{where}: n_steps: n_steps x n_envs = {buffer} must be > 1")
     rollout_bytes = 4 * buffer * (OBSERVATION_SIZE_BOUND + ACTION_SIZE + 6)
     if rollout_bytes > MAX_ROLLOUT_BYTES:
-        raise ValueError(
-            f"{where}: n_steps: the rollout of n_steps x n_envs = {buffer} steps would take ~{rollout_bytes / 2**30:.1f} "
-            f"GiB, more than {MAX_ROLLOUT_BYTES / 2**30:g} GiB; lower n_steps or n_envs"
-        )
-    check_policy_size(config, where)
+        raise ValueError(f"{where}: n_steps: the rollout of n_steps x n_envs = {buffer} steps would take "
+                         f"~{rollout_bytes / 2**30:.1f} GiB, more than {MAX_ROLLOUT_BYTES / 2**30:g} GiB; "
+                         "lower n_steps or n_envs")
+    # what --resume and evaluate read back is bounded: the policy must fit (the envs' observations taken as 128)
+    arch = config["policy_kwargs"]["net_arch"]
+    parameters = policy_parameters(arch, OBSERVATION_SIZE_BOUND, ACTION_SIZE)
+    size = POLICY_FILE_BYTES_PER_PARAMETER * parameters
+    if size > MAX_ARTIFACT_BYTES:
+        raise ValueError(f"{where}: policy_kwargs.net_arch: {quote(arch)} has {parameters} parameters: its "
+                         f"policy.pt would be ~{size / 2**30:.2f} GiB, more than the {MAX_ARTIFACT_BYTES / 2**30:g} "
+                         "GiB that --resume and evaluate read; use fewer or narrower layers")
     if config["batch_size"] > buffer:
-        raise ValueError(
-            f"{where}: batch_size: {config['batch_size']} is larger than the rollout (n_steps x n_envs = {buffer})"
-        )
+        raise ValueError(f"{where}: batch_size: {config['batch_size']} is larger than the rollout "
+                         f"(n_steps x n_envs = {buffer})")
     return config
 
 
@@ -305,12 +211,9 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
     path = Path(path)
     if not path.exists():
         available = sorted(p.name for p in CONFIG_DIR.glob("ppo_*.yaml"))
-        raise ValueError(
-            f"config file {str(path)!r} does not exist (looked at {str(path.absolute())!r}); "
-            f"the configs in {str(CONFIG_DIR)!r}: {available}"
-        )
-    raw = load_yaml(path)
-    raw = dict(raw)
+        raise ValueError(f"config file {str(path)!r} does not exist (looked at {str(path.absolute())!r}); "
+                         f"the configs in {str(CONFIG_DIR)!r}: {available}")
+    raw = dict(load_yaml(path))
     for key, value in (overrides or {}).items():
         if key not in SCHEMA:
             raise ValueError(f"override {quote(key)}: unknown key{did_you_mean(key, SCHEMA)}")
@@ -321,3 +224,11 @@ def load_config(path: str | Path, overrides: Mapping[str, Any] | None = None) ->
 
 def dump_config(config: Mapping[str, Any]) -> str:
     return yaml.safe_dump(dict(config), sort_keys=False, default_flow_style=None)
+
+
+def env_kwargs(action_mode: str, overrides: Mapping[str, Any] | None, max_episode_steps: int | None) -> dict:
+    """The ``gym.make`` / ``gym.make_vec`` keyword arguments of a run's env settings (overrides checked)."""
+    kwargs: dict[str, Any] = {"action_mode": action_mode, **env_overrides("env_overrides", overrides)}
+    if max_episode_steps is not None:
+        kwargs["max_episode_steps"] = int(max_episode_steps)
+    return kwargs

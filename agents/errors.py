@@ -1,6 +1,4 @@
-"""The errors of run folders (all ``ValueError``: bad input is a ValueError), below every module that raises them."""
-
-from __future__ import annotations
+"""The errors of run folders, all ``ValueError`` (bad input is a ValueError), below every module that raises them."""
 
 
 class RunFolderError(ValueError):

@@ -303,7 +303,8 @@ def test_misspelled_keys_get_a_suggestion():
 def test_a_locked_run_folder_refuses_a_second_run(tiny_run, tmp_path, capsys):
     folder = copy_run(tiny_run, tmp_path / "run")
     before = (folder / rf.MANIFEST_FILE).read_bytes()
-    with rf.RunLock(folder):  # what a running train.py holds
+    lock = rf.lock_folder(folder)  # what a running train.py holds
+    try:
         assert rf.is_locked(folder)
         with pytest.raises(rf.RunFolderBusyError, match=f"in use by another train.py \\(pid {os.getpid()}\\)"):
             quiet_train(resume=folder, overrides={"total_timesteps": 384})
@@ -311,6 +312,8 @@ def test_a_locked_run_folder_refuses_a_second_run(tiny_run, tmp_path, capsys):
         assert "in use by another train.py" in one_line_error(capsys)
         with pytest.raises(TrainingError, match="already holds a run"):
             quiet_train(write_config(tmp_path), run_dir=folder)
+    finally:
+        lock.release()
     assert not rf.is_locked(folder)
     assert (folder / rf.MANIFEST_FILE).read_bytes() == before
 

@@ -84,8 +84,10 @@ def test_smoke_residual_trains_and_compares(residual_run):
         rf.EVAL_FILE,
     ):
         assert (run_dir / name).is_file(), name
-    assert (run_dir / "checkpoints" / "ckpt_1024_model.zip").is_file()
-    assert (run_dir / "checkpoints" / "ckpt_1024_vecnormalize.pkl").is_file()
+    assert (run_dir / "checkpoints" / "ckpt_1024_policy.pt").is_file()  # the safe pair
+    assert (run_dir / "checkpoints" / "ckpt_1024_vecnormalize.npz").is_file()
+    assert (run_dir / "checkpoints" / "ckpt_1024_steps.zip").is_file()  # SB3's CheckpointCallback
+    assert (run_dir / "checkpoints" / "ckpt_vecnormalize_1024_steps.pkl").is_file()
     assert list((run_dir / rf.TENSORBOARD_DIR).glob("PPO_1/events.out.tfevents.*"))
     info = manifest(run_dir)
     assert info["status"] == "finished" and info["num_timesteps"] == residual_run.num_timesteps
