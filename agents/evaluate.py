@@ -6,9 +6,8 @@
         --env ODQuad-GraspTransport-v0 --episodes 20 --seed 1000 [--out DIR]
     python -m agents.evaluate --sweep SWEEP_DIR [--episodes N ...]
 
-The command line of :mod:`agents.comparison` (agents, metrics, outputs: see there) and of
-:mod:`agents.sweep_eval` (``--sweep``). A missing, corrupt or incompatible run folder is
-refused with a message (exit status 2), see :mod:`agents.run_folder`.
+The command line of :mod:`agents.comparison` and of :mod:`agents.sweep_eval` (``--sweep``). A missing,
+corrupt or incompatible run folder is refused with one line (exit status 2).
 """
 
 from __future__ import annotations
@@ -27,6 +26,8 @@ from .comparison import DEFAULT_EVAL_ENVS, EVAL_VEC_ENVS, REWARD_SOURCES, compar
 from .config import MAX_EPISODE_STEPS, MAX_SEED
 from .sweep_eval import evaluate_sweep
 
+MAX_EPISODES = 10**6  # keeps seed + episode within the seeds gymnasium accepts
+
 
 def _parse_override(text: str) -> tuple[str, Any]:
     key, sep, value = text.partition("=")
@@ -38,114 +39,56 @@ def _parse_override(text: str) -> tuple[str, Any]:
         raise argparse.ArgumentTypeError(str(error)) from None
 
 
-MAX_EPISODES = 10**6  # a bound that keeps seed + episode within the seeds gymnasium accepts
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = ArgumentParser(
-        prog="python -m agents.evaluate",
-        description="Compare trained runs with the analytic controller on the same seeds.",
-    )
-    parser.add_argument("--runs", nargs="*", default=[], metavar="DIR", help="train.py run folders")
-    parser.add_argument(
-        "--sweep",
-        type=Path,
-        default=None,
-        metavar="DIR",
-        help="an agents.sweep folder: every finished trial, aggregated per config (IQM, CIs; agents.sweep_eval)",
-    )
-    parser.add_argument("--env", default=None, help="env id (default: the runs' env, else ODQuad-GraspTransport-v0)")
-    parser.add_argument("--episodes", type=int_in(1, MAX_EPISODES), default=20)
-    parser.add_argument("--seed", type=int_in(0, MAX_SEED), default=1000, help="episode i uses reset(seed=SEED + i)")
-    parser.add_argument(
-        "--out", type=output_dir, default=None, help="output folder (default runs/comparison-<timestamp>, output root)"
-    )
-    parser.add_argument(
-        "--reward",
-        choices=REWARD_SOURCES,
-        default="run",
-        help="one reward for every row: the first run's training-config reward (default) or the env's default",
-    )
-    parser.add_argument(
-        "--override",
-        type=_parse_override,
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="env config override for every agent (YAML value), e.g. episode_duration=5.0",
-    )
-    parser.add_argument("--max-episode-steps", type=int_in(1, MAX_EPISODE_STEPS), default=None)
-    parser.add_argument(
-        "--full-baseline",
-        action="store_true",
-        default=None,
-        help="also run the controller through the full-action interface (BaselineAgent, full mode)",
-    )
-    parser.add_argument("--best", action="store_true", help="use each run's best_policy.pt instead of policy.pt")
-    parser.add_argument(
-        "--skip",
-        type=float_in(0.0, float("inf")),
-        default=0.0,
-        metavar="SECONDS",
-        help="ignore the first SECONDS of each episode (less than the episode length)",
-    )
-    parser.add_argument(
-        "--trust-pickle",
-        action="store_true",
-        help="allow run folders without policy.pt: load their model.zip / vecnormalize.pkl, pickles that run "
-        "code (only for folders you trust)",
-    )
-    parser.add_argument("--vec-env", choices=EVAL_VEC_ENVS, default="batched",
-                        help="batched: NUM_ENVS episodes at a time on the vector env (default); dummy: one env, one by one")
-    parser.add_argument("--num-envs", type=int_in(1, 256), default=DEFAULT_EVAL_ENVS,
-                        help=f"episodes run at once with --vec-env batched (default {DEFAULT_EVAL_ENVS})")
-    parser.add_argument("--no-plots", action="store_true")
+    parser = ArgumentParser(prog="python -m agents.evaluate",
+                            description="Compare trained runs with the analytic controller on the same seeds.")
+    add = parser.add_argument
+    add("--runs", nargs="*", default=[], metavar="DIR", help="train.py run folders")
+    add("--sweep", type=Path, default=None, metavar="DIR",
+        help="an agents.sweep folder: every finished trial, aggregated per config (IQM, CIs; agents.sweep_eval)")
+    add("--env", default=None, help="env id (default: the runs' env, else ODQuad-GraspTransport-v0)")
+    add("--episodes", type=int_in(1, MAX_EPISODES), default=20)
+    add("--seed", type=int_in(0, MAX_SEED), default=1000, help="episode i uses reset(seed=SEED + i)")
+    add("--out", type=output_dir, default=None, help="output folder (default runs/comparison-<timestamp>, output root)")
+    add("--reward", choices=REWARD_SOURCES, default="run",
+        help="one reward for every row: the first run's training-config reward (default) or the env's default")
+    add("--override", type=_parse_override, action="append", default=[], metavar="KEY=VALUE",
+        help="env config override for every agent (YAML value), e.g. episode_duration=5.0")
+    add("--max-episode-steps", type=int_in(1, MAX_EPISODE_STEPS), default=None)
+    add("--full-baseline", action="store_true", default=None,
+        help="also run the controller through the full-action interface (BaselineAgent, full mode)")
+    add("--best", action="store_true", help="use each run's best_policy.pt instead of policy.pt")
+    add("--skip", type=float_in(0.0, float("inf")), default=0.0, metavar="SECONDS",
+        help="ignore the first SECONDS of each episode (less than the episode length)")
+    add("--trust-pickle", action="store_true", help="allow run folders without policy.pt: load their model.zip / "
+        "vecnormalize.pkl, pickles that run code (only for folders you trust)")
+    add("--vec-env", choices=EVAL_VEC_ENVS, default="batched",
+        help="batched: NUM_ENVS episodes at a time on the vector env (default); dummy: one episode at a time")
+    add("--num-envs", type=int_in(1, 256), default=DEFAULT_EVAL_ENVS,
+        help=f"episodes run at once with --vec-env batched (default {DEFAULT_EVAL_ENVS})")
+    add("--no-plots", action="store_true")
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.sweep is not None:
-        return _main_sweep(parser, args)
-    out = (args.out or timestamped("comparison")).resolve()
+    options = {"env_id": args.env, "episodes": args.episodes, "seed": args.seed, "overrides": dict(args.override),
+               "max_episode_steps": args.max_episode_steps, "skip_seconds": args.skip, "best": args.best,
+               "plots": not args.no_plots, "trust_pickle": args.trust_pickle, "reward": args.reward,
+               "vec_env": args.vec_env, "num_envs": args.num_envs}
+    if args.sweep is not None and (args.runs or args.full_baseline):
+        return fail(parser.prog, "--sweep DIR evaluates the sweep's trials; do not pass --runs or --full-baseline")
+    out = args.out if args.sweep is not None else (args.out or timestamped("comparison")).resolve()
     try:
-        compare(args.runs, out=out, full_baseline=args.full_baseline, **_episode_options(args))
-    except ValueError as error:  # RunFolderError, IncompatibleRunError, bad overrides: message, no traceback
+        if args.sweep is not None:
+            evaluate_sweep(args.sweep, out=out, **options)
+        else:
+            compare(args.runs, out=out, full_baseline=args.full_baseline, **options)
+    except ValueError as error:  # run folders, sweep.json, overrides: a message, no traceback
         return fail(parser.prog, str(error))
     except OSError as error:  # the output folder cannot be written
-        return fail(parser.prog, f"{error.filename or out}: {error.strerror or error}")
-    return 0
-
-
-def _episode_options(args: argparse.Namespace) -> dict:
-    """The options that a comparison and a sweep evaluation take alike from the command line."""
-    return {
-        "env_id": args.env,
-        "episodes": args.episodes,
-        "seed": args.seed,
-        "overrides": dict(args.override),
-        "max_episode_steps": args.max_episode_steps,
-        "skip_seconds": args.skip,
-        "best": args.best,
-        "plots": not args.no_plots,
-        "trust_pickle": args.trust_pickle,
-        "reward": args.reward,
-        "vec_env": args.vec_env,
-        "num_envs": args.num_envs,
-    }
-
-
-def _main_sweep(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    """``--sweep DIR``: agents.sweep_eval over the sweep's trials (the same episode options)."""
-    if args.runs or args.full_baseline:
-        return fail(parser.prog, "--sweep DIR evaluates the sweep's trials; do not pass --runs or --full-baseline")
-    try:
-        evaluate_sweep(args.sweep, out=args.out, **_episode_options(args))
-    except ValueError as error:  # sweep.json, run folders, overrides
-        return fail(parser.prog, str(error))
-    except OSError as error:
-        return fail(parser.prog, f"{error.filename or args.sweep}: {error.strerror or error}")
+        return fail(parser.prog, f"{error.filename or out or args.sweep}: {error.strerror or error}")
     return 0
 
 

@@ -35,14 +35,39 @@ def make(mode: str = "residual", env_id: str = HOVER, **overrides) -> gym.Env:
     return gym.make(env_id, action_mode=mode, **{**SHORT, **overrides})
 
 
-def zero_action_episode(env: gym.Env, seed: int) -> ev.EpisodeResult:
-    """The scenario's metrics computed by hand from a zero-action episode (the analytic controller)."""
+def zero_action_episode(env: gym.Env, seed: int) -> dict:
+    """The scenario's metrics computed by hand from a zero-action episode on a single env (the analytic controller)."""
+    env.reset(seed=seed)
+    total, pos, att, joint, thrust, done = 0.0, [], [], [], 0.0, False
+    while not done:
+        _, reward, terminated, truncated, info = env.step(np.zeros(6, np.float32))
+        total += float(reward)
+        pos.append(np.linalg.norm(info["pos_error"]))
+        att.append(np.linalg.norm(info["att_error"]))
+        joint.append(np.linalg.norm(info["joint_error"]))
+        thrust += float(np.sum(info["applied_action"][:4]))
+        done = terminated or truncated
+    rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
+    return {"steps": len(pos), "success": not terminated, "return": total, "pos_rms_mm": 1e3 * rms(pos),
+            "pos_max_mm": 1e3 * max(pos), "att_rms_deg": np.degrees(rms(att)), "att_max_deg": np.degrees(max(att)),
+            "joint_rms_deg": np.degrees(rms(joint)), "energy_Ns": thrust * env.unwrapped.dt}
 
-    class Zero:
-        def predict(self, observation, deterministic=True):
-            return np.zeros(6, np.float32), None
 
-    return ev.run_episode(env, Zero(), seed)
+def matches(episode: dict, by_hand: dict) -> bool:
+    return all(episode[key] == pytest.approx(value, rel=1e-9, abs=1e-12) for key, value in by_hand.items())
+
+
+def episodes_of(agent, mode: str = "residual", episodes: int = 1, seed: int = 7, num_envs: int = 1, **overrides):
+    """``agents.comparison.evaluate_agent`` on a vector env of ``num_envs`` (1: one episode at a time)."""
+    from gymnasium.vector import AutoresetMode
+
+    from agents.vec_env import make_vector
+
+    vector = make_vector(HOVER, mode, {**SHORT, **overrides}, None, num_envs, AutoresetMode.DISABLED)
+    try:
+        return ev.evaluate_agent(vector, agent, episodes, seed)
+    finally:
+        vector.close()
 
 
 # ------------------------------------------------------------------ baseline agent
@@ -78,11 +103,16 @@ def test_baseline_agent_full_replays_the_observed_baseline_command():
 
 
 def test_baseline_agent_episode_equals_zero_action_episode_bit_for_bit():
+    class Zero:
+        def predict(self, observation, deterministic=True):
+            return np.zeros((len(observation), 6), np.float32), None
+
     env = make()
-    by_agent = ev.run_episode(env, BaselineAgent.from_env(env), seed=7)
-    by_hand = zero_action_episode(env, seed=7)
-    assert by_agent.to_json() == by_hand.to_json()
-    assert by_agent.steps == 25 and by_agent.success
+    by_agent = episodes_of(BaselineAgent.from_env(env), episodes=3, num_envs=2)
+    assert [e.to_json() for e in by_agent] == [e.to_json() for e in episodes_of(Zero(), episodes=3, num_envs=2)]
+    assert [e.to_json() for e in by_agent] == [e.to_json() for e in episodes_of(Zero(), episodes=3)]  # 2 at a time or 1
+    assert by_agent[0].steps == 25 and by_agent[0].success
+    assert matches(by_agent[0].to_json(), zero_action_episode(env, seed=7))
     env.close()
 
 
@@ -92,9 +122,9 @@ def test_comparison_rows_reproduce_the_controller_with_and_without_compensation(
     assert list(agents) == [ev.ANALYTIC, ev.ANALYTIC_NO_COMP]
     for name, compensation in ((ev.ANALYTIC, True), (ev.ANALYTIC_NO_COMP, False)):
         env = make(wrench_compensation=compensation)
-        expected = [zero_action_episode(env, 50 + i).to_json() for i in range(2)]
+        expected = [zero_action_episode(env, 50 + i) for i in range(2)]
         env.close()
-        assert agents[name]["episodes"] == json.loads(json.dumps(rf.to_jsonable(expected)))
+        assert all(matches(episode, hand) for episode, hand in zip(agents[name]["episodes"], expected, strict=True))
     assert comparison["seeds"] == [50, 51]
     assert agents[ev.ANALYTIC]["delta_vs_analytic_pct"]["pos_rms_mm"] == 0.0
     saved = json.loads((tmp_path / "comparison.json").read_text())
@@ -258,8 +288,8 @@ def test_atomic_write_replaces_whole_files_and_leaves_no_temporaries(tmp_path, m
             raise RuntimeError("serialization failed")
 
     (tmp_path / rf.MODEL_FILE).write_bytes(b"old model")
-    with pytest.raises(RuntimeError):
-        rf.save_model_and_stats(Exploding(), None, tmp_path)
+    with pytest.raises(RuntimeError):  # how save_artifacts writes SB3's zip: model.save into the atomic write
+        rf.atomic_write(tmp_path / rf.MODEL_FILE, Exploding().save)
     assert (tmp_path / rf.MODEL_FILE).read_bytes() == b"old model"
     assert oct(target.stat().st_mode & 0o777) != oct(0o600)  # umask permissions, not mkstemp's 0600
 

@@ -758,7 +758,7 @@ def test_evaluate_checks_its_output_folder_before_running(evaluated_run, tmp_pat
             bad = "/proc/odquad-out"
     monkeypatch.setenv("ODQUAD_OUTPUT_DIR", str(tmp_path / bad))
     ran = []
-    monkeypatch.setattr(comparison, "evaluate_agent_batched", lambda *args, **kwargs: ran.append(1) or [])
+    monkeypatch.setattr(comparison, "evaluate_agent", lambda *args, **kwargs: ran.append(1) or [])
     start = time.perf_counter()
     code = cli_exit(evaluate.main, ["--runs", str(evaluated_run), "--episodes", "1", "--no-plots"])
     assert code == 2 and not ran and time.perf_counter() - start < 30  # every episode ran, then it failed, before
