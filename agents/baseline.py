@@ -1,21 +1,14 @@
-"""The analytic controller as an agent with an SB3-style ``predict``.
+"""The analytic controller as an agent with an SB3-style ``predict`` (docs/baseline.md).
 
-* Residual mode: the env's two-loop controller already flies the vehicle, so the
-  agent's action is all zeros; the env then applies the controller's command bit for
-  bit (``ResidualActionMode`` passes no correction). "Analytic controller with / without
-  wrench compensation" = this agent on an env made with ``wrench_compensation=True`` /
-  ``False``.
-* Full mode: the action *is* the actuator command. The agent returns the observation's
-  ``baseline_command`` block (the controller's command mapped affinely to [-1, 1] over
-  the actuator range: thrust a = 2 u / 12 - 1, torque a = u / 7). That block holds the
-  command of the *last control step of the previous policy period*, so through the
-  full-action interface the controller runs as a zero-order hold at the policy rate
-  with one period of delay, instead of updating at 1 kHz. It is the reference for
-  "what the analytic controller achieves through the full-action interface", not the
-  analytic controller itself (``python -m agents.evaluate --full-baseline`` measures
-  the difference).
+* Residual mode: the env's two-loop controller flies the vehicle and the action is zeros, so the env
+  applies the controller's command bit for bit; with / without wrench compensation is the env's
+  ``wrench_compensation``.
+* Full mode: the action is the observation's ``baseline_command`` (the controller's command mapped
+  affinely to [-1, 1], thrust a = 2 u / 12 - 1, torque a = u / 7), that of the last control step of
+  the previous policy period: the controller as a zero-order hold at the policy rate with one
+  period of delay, the reference for the full-action interface (``agents.evaluate --full-baseline``).
 
-The observation must be the env's own (raw) observation, not a VecNormalize'd one.
+The observation must be the env's own, not a VecNormalize'd one.
 """
 
 from __future__ import annotations

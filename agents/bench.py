@@ -1,10 +1,8 @@
 """The speed benchmark with the agents layer's row: ``python -m agents.bench [--json FILE] [--quick] [--skip ...]``.
 
-Runs every row of :mod:`odquad_gym.bench` (the simulator stack) and adds
-``ppo_steps_per_s``: SB3 PPO training on the default config
-(``configs/ppo_residual_grasp.yaml``), with the split between collecting rollouts and the
-gradient updates, and the share of its wall time spent inside ``env.step``. Nothing here
-is a test: the machines are shared, so read the medians and the ratios.
+Every row of :mod:`odquad_gym.bench` (the simulator stack) and ``ppo_steps_per_s``: SB3 PPO training on
+the default config, split into rollout collection and gradient updates, and the share of its wall time
+inside ``env.step``. Nothing here is a test: the machines are shared, so read the medians and the ratios.
 """
 
 from __future__ import annotations
@@ -32,16 +30,13 @@ def ppo_steps_per_s(config_path: Path, rollouts: int, config: dict[str, Any] | N
     from stable_baselines3.common.callbacks import BaseCallback
 
     class RolloutTimer(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            self.rollout_s = 0.0
-            self._start = 0.0
+        rollout_s = started = 0.0
 
         def _on_rollout_start(self) -> None:
-            self._start = time.perf_counter()
+            self.started = time.perf_counter()
 
         def _on_rollout_end(self) -> None:
-            self.rollout_s += time.perf_counter() - self._start
+            self.rollout_s += time.perf_counter() - self.started
 
         def _on_step(self) -> bool:
             return True
@@ -58,13 +53,9 @@ def ppo_steps_per_s(config_path: Path, rollouts: int, config: dict[str, Any] | N
     model.learn(total_timesteps=steps, callback=timer, progress_bar=False)
     wall = time.perf_counter() - start
     venv.close()
-    return {
-        "ppo_steps_per_s": steps / wall,
-        "ppo_config": str(config_path.name),
-        "ppo_rollout_fraction": timer.rollout_s / wall,
-        "ppo_collect_steps_per_s": steps / timer.rollout_s,
-        "ppo_update_s_per_rollout": (wall - timer.rollout_s) / rollouts,
-    }
+    return {"ppo_steps_per_s": steps / wall, "ppo_config": str(config_path.name),
+            "ppo_rollout_fraction": timer.rollout_s / wall, "ppo_collect_steps_per_s": steps / timer.rollout_s,
+            "ppo_update_s_per_rollout": (wall - timer.rollout_s) / rollouts}
 
 
 def ppo_defaults_steps_per_s(env_id: str, vec_env: str, n_envs: int, steps: int) -> float:

@@ -3,10 +3,8 @@
     python -m agents.curves --runs runs/A [runs/B ...]            # writes runs/A/curves.png (+ curves.json)
     python -m agents.curves --runs runs/A [runs/B ...] --out docs/results/training_curves.png
 
-Reads each run's TensorBoard events (``tb/``): ``rollout/ep_rew_mean`` (training
-episodes, Monitor) and ``eval/mean_reward`` (the periodic deterministic evaluation).
-Wall-clock time is the events' own timestamps from the run's first event. Also writes
-the curves as JSON next to the figure.
+Reads each run's TensorBoard events (``tb/``): ``rollout/ep_rew_mean`` (training episodes) and
+``eval/mean_reward`` (the periodic evaluation); wall-clock time from the run's first event.
 """
 
 from __future__ import annotations
@@ -16,7 +14,8 @@ from pathlib import Path
 
 from odquad_gym.cli import ArgumentParser, fail, output_file
 
-from .run_folder import RunFolderError, atomic_write, atomic_write_json
+from .comparison import save_figure
+from .run_folder import RunFolderError, atomic_write_json
 
 TAGS = {"train": "rollout/ep_rew_mean", "eval": "eval/mean_reward"}
 DEFAULT_FILE = "curves.png"  # in the first run folder, with the run's other outputs
@@ -30,34 +29,18 @@ def read_curves(run_dir: Path) -> dict[str, dict[str, list[float]]]:
     if not files:
         raise RunFolderError(f"{run_dir}: no TensorBoard events under tb/ (not a training run folder?)")
     curves: dict[str, dict[str, list[float]]] = {name: {"steps": [], "wall_s": [], "value": []} for name in TAGS}
-    start = None
     for path in files:  # one file per session (a resumed run has several)
         events = EventAccumulator(str(path), size_guidance={"scalars": 0})
         events.Reload()
         for name, tag in TAGS.items():
-            if tag not in events.Tags()["scalars"]:
-                continue
-            for event in events.Scalars(tag):
-                start = event.wall_time if start is None else min(start, event.wall_time)
+            for event in events.Scalars(tag) if tag in events.Tags()["scalars"] else ():
                 curves[name]["steps"].append(event.step)
                 curves[name]["wall_s"].append(event.wall_time)
                 curves[name]["value"].append(event.value)
+    start = min((t for curve in curves.values() for t in curve["wall_s"]), default=0.0)
     for curve in curves.values():
-        curve["wall_s"] = [t - (start or 0.0) for t in curve["wall_s"]]
+        curve["wall_s"] = [t - start for t in curve["wall_s"]]
     return curves
-
-
-def plot(curves: dict[str, dict], out: Path) -> None:
-    """Write the figure of :func:`draw` to ``out`` (PNG, atomically)."""
-    import io
-
-    import matplotlib.pyplot as plt
-
-    figure = draw(curves)
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=110)
-    plt.close(figure)
-    atomic_write(out, buffer.getvalue())
 
 
 def draw(curves: dict[str, dict]):
@@ -71,8 +54,7 @@ def draw(curves: dict[str, dict]):
     figure, axes = plt.subplots(1, 2, figsize=(11, 3.8))
     for label, run in curves.items():
         for name, style in (("train", "-"), ("eval", "o--")):
-            curve = run[name]
-            if curve["steps"]:
+            if (curve := run[name])["steps"]:
                 axes[0].plot(curve["steps"], curve["value"], style, label=f"{label} ({name})", markersize=3)
                 axes[1].plot([t / 60 for t in curve["wall_s"]], curve["value"], style, label=f"{label} ({name})",
                              markersize=3)
@@ -91,10 +73,8 @@ def draw(curves: dict[str, dict]):
 def main(argv: Sequence[str] | None = None) -> int:
     parser = ArgumentParser(prog="python -m agents.curves", description=__doc__.splitlines()[0])
     parser.add_argument("--runs", nargs="+", type=Path, required=True)
-    parser.add_argument(
-        "--out", type=output_file, default=None,
-        help="PNG file, a .json with the data goes next to it (default: RUN/curves.png of the first run)",
-    )
+    parser.add_argument("--out", type=output_file, default=None,
+                        help="PNG file, a .json with the data goes next to it (default: RUN/curves.png of the first run)")
     args = parser.parse_args(argv)
     out = (args.out or args.runs[0] / DEFAULT_FILE).resolve()
     try:
@@ -102,18 +82,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         for run in args.runs:
             if not run.is_dir():
                 raise RunFolderError(f"run folder {str(run)!r} {'is not a folder' if run.exists() else 'does not exist'}")
+            # a sweep's trials are all seed_<s>: then the label is config/seed_<s>
+            label = run.name if sum(r.name == run.name for r in args.runs) == 1 else f"{run.parent.name}/{run.name}"
             try:
-                # a sweep's trials are all seed_<s>: then the label is config/seed_<s>
-                label = run.name if sum(r.name == run.name for r in args.runs) == 1 else f"{run.parent.name}/{run.name}"
                 curves[label] = read_curves(run)
             except RunFolderError:
                 raise
             except Exception as error:  # noqa: BLE001 - TensorBoard's reader: any failure is an unreadable file
-                raise RunFolderError(
-                    f"{run}: the TensorBoard events under tb/ are unreadable ({type(error).__name__}: {error})"
-                ) from None
-        out.parent.mkdir(parents=True, exist_ok=True)
-        plot(curves, out)
+                raise RunFolderError(f"{run}: the TensorBoard events under tb/ are unreadable "
+                                     f"({type(error).__name__}: {error})") from None
+        save_figure(draw(curves), out)
         atomic_write_json(out.with_suffix(".json"), curves)
     except ValueError as error:
         return fail(parser.prog, str(error))

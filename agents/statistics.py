@@ -1,23 +1,14 @@
 """Aggregate statistics over training seeds, as rliable defines them (Agarwal et al., NeurIPS 2021).
 
-Scores are a matrix ``(runs, tasks)``: one row per training seed, one column per task.
-In this project a *task* is a held-out episode (the same ``reset(seed=...)`` for every
-run), so the columns are paired across runs and against the analytic controller.
+Scores are a ``(runs, tasks)`` matrix: a row per training seed, a column per task (here a held-out
+episode, the same ``reset(seed=...)`` for every run, so the columns pair across runs and with the
+controller). :func:`iqm` is rliable's ``aggregate_iqm`` (``scipy.stats.trim_mean(x, 0.25)`` of all
+scores); :func:`stratified_bootstrap_ci` its ``StratifiedBootstrap`` (``task_bootstrap=False``: the
+runs resampled independently in each task) with the percentile interval; :func:`probability_of_improvement`
+its P(X > Y) (per task the Mann-Whitney statistic over ``n_x n_y``, ties 1/2, averaged over tasks).
 
-* :func:`iqm`: the interquartile mean of all scores, ``scipy.stats.trim_mean(x, 0.25)``
-  of the flattened matrix (rliable's ``aggregate_iqm``): the mean of the middle 50 %,
-  ``int(0.25 n)`` values cut at each end.
-* :func:`stratified_bootstrap_ci`: rliable's ``StratifiedBootstrap`` (``task_bootstrap=False``)
-  with the percentile interval: every replicate resamples the runs with replacement,
-  independently in each task (column), and applies the aggregate; the interval is the
-  ``(1 - size)/2`` and ``(1 + size)/2`` quantiles of the replicates.
-* :func:`probability_of_improvement`: rliable's P(X > Y): per task, the Mann-Whitney
-  statistic of the runs of X against those of Y (ties count 1/2) divided by ``n_x n_y``,
-  averaged over tasks. ``lower_is_better`` turns it into P(X < Y) for error metrics.
-
-The ``rliable`` package itself is not a dependency: it imports ``arch``, which does not
-import with the pandas that Ray needs (``arch`` 7.2 against pandas 3), and these three
-definitions are a few lines of NumPy.
+``rliable`` itself is no dependency: it imports ``arch``, which does not import with the pandas
+that Ray needs (``arch`` 7.2 against pandas 3); these definitions are a few lines of NumPy.
 """
 
 from __future__ import annotations
@@ -69,13 +60,8 @@ class Estimate:
         return {"value": float(self.value), "ci_low": float(self.low), "ci_high": float(self.high)}
 
 
-def stratified_bootstrap_ci(
-    scores,
-    aggregate: str = "iqm",
-    reps: int = BOOTSTRAP_REPS,
-    size: float = CI_SIZE,
-    seed: int = 0,
-) -> Estimate:
+def stratified_bootstrap_ci(scores, aggregate: str = "iqm", reps: int = BOOTSTRAP_REPS, size: float = CI_SIZE,
+                            seed: int = 0) -> Estimate:
     """The aggregate of ``scores`` (runs, tasks) and its stratified-bootstrap percentile interval."""
     matrix = _matrix(scores)
     if aggregate not in AGGREGATES:
@@ -100,26 +86,25 @@ def stratified_bootstrap_ci(
     return Estimate(float(function(matrix)), float(low), float(high))
 
 
-def probability_of_improvement(x, y, lower_is_better: bool = False) -> float:
-    """P(X beats Y) over tasks: ``x`` (runs_x, tasks), ``y`` (runs_y, tasks), the same tasks."""
+def _pair(x, y, lower_is_better: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The two score matrices over the same tasks, negated where lower is better."""
     a, b = _matrix(x, "x"), _matrix(y, "y")
     if a.shape[1] != b.shape[1]:
         raise ValueError(f"y: {b.shape[1]} tasks, x has {a.shape[1]}")
-    if lower_is_better:
-        a, b = -a, -b
+    return (-a, -b) if lower_is_better else (a, b)
+
+
+def probability_of_improvement(x, y, lower_is_better: bool = False) -> float:
+    """P(X beats Y) over tasks: ``x`` (runs_x, tasks), ``y`` (runs_y, tasks), the same tasks."""
+    a, b = _pair(x, y, lower_is_better)
     wins = (a[:, None, :] > b[None, :, :]).astype(float) + 0.5 * (a[:, None, :] == b[None, :, :])
     return float(np.mean(wins.mean(axis=(0, 1))))
 
 
-def probability_of_improvement_ci(
-    x, y, lower_is_better: bool = False, reps: int = BOOTSTRAP_REPS, size: float = CI_SIZE, seed: int = 0
-) -> Estimate:
+def probability_of_improvement_ci(x, y, lower_is_better: bool = False, reps: int = BOOTSTRAP_REPS,
+                                  size: float = CI_SIZE, seed: int = 0) -> Estimate:
     """:func:`probability_of_improvement` and its interval, both ``x``'s and ``y``'s runs resampled per task."""
-    a, b = _matrix(x, "x"), _matrix(y, "y")
-    if a.shape[1] != b.shape[1]:
-        raise ValueError(f"y: {b.shape[1]} tasks, x has {a.shape[1]}")
-    sign = -1.0 if lower_is_better else 1.0
-    a, b = sign * a, sign * b
+    a, b = _pair(x, y, lower_is_better)
     rng = np.random.default_rng(seed)
     columns = np.arange(a.shape[1])
     pair = a.shape[0] * b.shape[0] * a.shape[1]
@@ -147,11 +132,5 @@ def paired_percent_difference(policy, reference) -> np.ndarray:
     return 100.0 * (x - ref[None, :]) / np.abs(ref)[None, :]
 
 
-__all__ = [
-    "Estimate",
-    "iqm",
-    "paired_percent_difference",
-    "probability_of_improvement",
-    "probability_of_improvement_ci",
-    "stratified_bootstrap_ci",
-]
+__all__ = ["Estimate", "iqm", "paired_percent_difference", "probability_of_improvement", "probability_of_improvement_ci",
+           "stratified_bootstrap_ci"]
