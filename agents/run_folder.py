@@ -1,18 +1,11 @@
-"""Run folders: atomic writes, the safe artifacts, the manifest (``run.json``), the lock, loading a policy.
+"""Run folders (docs/training.md): atomic writes, the safe artifacts, ``run.json``, the lock, loading a policy.
 
-A run folder holds ``policy.pt`` (weights, Adam's moments, step counters: tensors only),
-``vecnormalize.npz`` (its statistics: arrays only), ``config.yaml``, SB3's own pair
-``model.zip`` + ``vecnormalize.pkl`` (pickles, for SB3 users), ``command.txt``, ``run.json``,
-the best evaluation's ``best_*`` files, ``eval.json``, ``checkpoints/``, ``tb/``, ``comparison/``
-and ``.lock`` (docs/training.md). The loaders read ``policy.pt`` with ``weights_only=True`` and
-the npz with ``allow_pickle=False``, every file bounded in size, and rebuild the policy from
-``config.yaml``; the pickles run whatever code their author put in them, so they are read
-only with ``trust_pickle`` (``--trust-pickle``), for folders written before ``policy.pt``.
-
-Every file but TensorBoard's is written by :func:`atomic_write`. The safe pair carries the
-step counter it was saved at, so a pair of two saves (a kill between the files) is
-recognized, and a checkpoint writes its copies first: resume finds the newest complete save
-(:func:`find_state`). A symbolic link anywhere in the folder is refused.
+``policy.pt`` is read with ``weights_only=True`` and ``vecnormalize.npz`` with ``allow_pickle=False``, each
+file bounded in size, and the policy is rebuilt from ``config.yaml``. SB3's ``model.zip`` and
+``vecnormalize.pkl`` are pickles that run their author's code: read only with ``trust_pickle``, for
+folders written before ``policy.pt``. The safe pair carries the step it was saved at, so a pair of two
+saves (a kill between the files) is recognized, and checkpoints are written first: :func:`find_state`
+finds the newest complete save. A symbolic link anywhere in the folder is refused.
 """
 
 from __future__ import annotations

@@ -1,16 +1,11 @@
-"""The training run behind ``train.py``: run folder, callbacks, signals, resume, final comparison.
+"""The training run behind ``train.py`` (docs/training.md): run folder, callbacks, signals, resume, comparison.
 
-:func:`train` is the one code path (train.py's :func:`main` parses the command line and calls it).
-The folder is locked for the whole run and written atomically (:mod:`agents.run_folder`); a new
-folder appears whole by one rename. The safe pair, SB3's pair and ``run.json`` are saved at the
-end of the session's first rollout, every ``checkpoint_freq`` steps and ``checkpoint_minutes``
-(copies under ``checkpoints/`` first), at the end, on SIGINT/SIGTERM (stop after the current
-step, save, exit 128 + signal; a second signal aborts the step) and on a crash (status
-``failed``). ``--resume`` continues the newest complete save with the same step counter and
-optimizer; nothing in the folder changes until everything is loaded. The periodic evaluation
-runs the same held-out episodes each time; its history (return and task metrics) goes to
-``eval.json``, the best model to ``best_*``, and a resumed session replaces it only on a better
-evaluation. docs/training.md describes the run folder.
+The folder is locked for the whole run and appears whole by one rename. Saves (copies under
+``checkpoints/`` first) at the session's first rollout end, every ``checkpoint_freq`` steps and
+``checkpoint_minutes``, at the end, on SIGINT/SIGTERM (exit 128 + signal) and on a crash (``failed``).
+``--resume`` continues the newest complete save; nothing changes in the folder until all is loaded.
+The periodic evaluation runs the same episodes each time; a resumed session replaces ``best_*``
+only on a better evaluation.
 """
 
 from __future__ import annotations
