@@ -113,10 +113,10 @@ def control_step_us(repeats: int) -> dict[str, float]:
 
     loop = _grasp_loop()
     loop.run(200)
-    references = loop._references(1)
+    references = loop.reference_rows(1)
     args = (references[0], np.zeros(6), kernels.MODE_BASELINE, loop.buffers, np.zeros(loop.plant.model.nu))
     fast = 1e6 * _median_per_call(lambda: kernels.control(*args), 2000, repeats)
-    measure_args = (loop._qpos, loop._qvel, np.zeros(kernels.NOISE_WIDTH), loop.constants, loop.state)
+    measure_args = (loop.plant.data.qpos, loop.plant.data.qvel, np.zeros(kernels.NOISE_WIDTH), loop.constants, loop.state)
     measure = 1e6 * _median_per_call(lambda: kernels.measure(*measure_args), 2000, repeats)
 
     import mujoco

@@ -92,8 +92,9 @@ class Reference:
             object.__setattr__(self, item.name, _vector(f"Reference.{item.name}", getattr(self, item.name)))
 
     @classmethod
-    def _from_rows(cls, rows: np.ndarray) -> Reference:
-        """From a read-only, already validated (6, 3) array in output order."""
+    def from_validated_rows(cls, rows: np.ndarray) -> Reference:
+        """From a read-only (6, 3) array in the output order that the caller has already
+        validated (finite, that shape): its rows become the fields without a copy."""
         reference = object.__new__(cls)
         for item, row in zip(fields(cls), rows):
             object.__setattr__(reference, item.name, row)
@@ -131,7 +132,7 @@ def _from_output(output: Any, t: float | None) -> Reference:
             stacked = None
         if stacked is not None and stacked.shape == (6, 3) and np.isfinite(stacked).all():
             stacked.setflags(write=False)
-            return Reference._from_rows(stacked)
+            return Reference.from_validated_rows(stacked)
     where = f"trajectory output{_time_text(t)}"
     # Strings and mappings have a length but are never a valid output; a dict would
     # otherwise be silently iterated over its keys.
@@ -293,6 +294,11 @@ class MinimumJerkWaypoints:
     def duration(self) -> float:
         """Time (s, from t = 0) of the last waypoint; the reference is constant afterwards."""
         return float(self.times[-1])
+
+    def segment(self, index: int) -> tuple[float, float]:
+        """Segment ``index`` (from waypoint ``index`` to the next): its straight-line distance, m, and
+        its duration, s (what its minimum-jerk peak speed and acceleration scale with)."""
+        return float(np.linalg.norm(self._deltas[index, :3])), float(self._steps[index])
 
     def sample(self, times: Any) -> ReferenceTuple:
         t = np.asarray(times, dtype=float).reshape(-1)
@@ -544,8 +550,7 @@ def grasp_transport_trajectory(
     # Only the descent and the return depend on the caller's points; the rest is fixed
     # and within limits by construction.
     for name, i in (("descent", 1), ("return", 8)):
-        distance = float(np.linalg.norm(trajectory._deltas[i, :3]))
-        step = float(trajectory._steps[i])
+        distance, step = trajectory.segment(i)
         speed, accel = _PEAK_RATE * distance / step, _PEAK_ACCEL * distance / step**2
         if speed > MAX_SPEED or accel > MAX_ACCELERATION:
             raise ValueError(

@@ -189,8 +189,8 @@ class ODQuadVectorEnv(VectorEnv):
         inputs = np.zeros((n, ACTION_SIZE))
         for e in np.flatnonzero(active):
             env = self.envs[e]
-            if env.episode is None or env._failed:
-                raise RuntimeError(f"ODQuadVectorEnv: env {e} cannot step ({env._failed or 'not reset'}); call reset()")
+            if env.episode is None or env.failure:
+                raise RuntimeError(f"ODQuadVectorEnv: env {e} cannot step ({env.failure or 'not reset'}); call reset()")
             modes[e], inputs[e] = env.begin_period(actions[e])
         period = self.batch.run(self.control_steps_per_action, modes, inputs, active)
         references = np.zeros((n, kernels.REFERENCE_WIDTH))
@@ -199,9 +199,9 @@ class ODQuadVectorEnv(VectorEnv):
         for e in np.flatnonzero(active):
             env = self.envs[e]
             if period.failed[e]:
-                env._failed = f"plant instability: {period.warnings[e]}"
-            references[e], ahead[e] = env._references()
-            collision[e] = env._vehicle_in_contact()
+                env.mark_failed(f"plant instability: {period.warnings[e]}")
+            references[e], ahead[e] = env.references()
+            collision[e] = env.vehicle_in_contact()
         terms = np.zeros((n, len(REWARD_TERMS)))
         errors = np.zeros((n, ERRORS.size))
         codes = np.zeros(n, dtype=np.int64)
@@ -300,7 +300,7 @@ class ODQuadVectorEnv(VectorEnv):
             infos["grasped"][e] = grasped = env.plant.grasped
             if grasped:
                 infos["wrench_true"][e] = env.plant.contact_wrench()
-            infos["faults"][e] = env._active_faults()
+            infos["faults"][e] = env.active_faults()
             infos["mismatch"][e] = env.mismatch_info()
         for i, name in enumerate(REWARD_TERMS):
             infos["reward_terms"][name][rows] = terms[rows, i]

@@ -219,10 +219,10 @@ def test_the_kernel_allocates_as_the_controller_s_prioritized_thrusts(params):
 
 
 def test_compiled_wrap_is_the_one_wrap_angle():
-    """loop_kernels._wrap is the Numba twin of odquad_gym.rotations.wrap_angle: the same value, bit for bit."""
-    from odquad_gym.fast.loop_kernels import _wrap
+    """loop_kernels.wrap is the Numba twin of odquad_gym.rotations.wrap_angle: the same value, bit for bit."""
+    from odquad_gym.fast.loop_kernels import wrap
     from odquad_gym.rotations import wrap_angle
 
     angles = np.concatenate([np.linspace(-20.0, 20.0, 4001), [-np.pi, np.pi, 3 * np.pi, -3 * np.pi, 0.0, 1e-17]])
-    assert np.array_equal(np.array([_wrap(a) for a in angles]), wrap_angle(angles))
+    assert np.array_equal(np.array([wrap(a) for a in angles]), wrap_angle(angles))
     assert np.all((wrap_angle(angles) >= -np.pi) & (wrap_angle(angles) < np.pi))

@@ -219,7 +219,7 @@ def test_faults_start_at_their_onset_and_reset_undoes_them():
         onsets.append(sorted(info["faults"]))
     # set at the start of the step from t = 0.10 to 0.12 s: first reported at t = 0.12 s
     assert onsets[:6] == [[]] * 5 + [["rotor", "servo"]]
-    rotor = plant._rotor_actuators[plan.rotor.rotor]
+    rotor = plant.rotor_actuator_ids[plan.rotor.rotor]
     assert plant.model.actuator_gainprm[rotor, 0] == pytest.approx(nominal[rotor, 0] * (1.0 - plan.rotor.loss))
     assert plant.joint_locked()[plan.servo.joint]
     _, info = env.reset(seed=0)

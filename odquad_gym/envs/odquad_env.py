@@ -298,6 +298,15 @@ class ODQuadEnv(gym.Env):
         self._failed = ""
 
     @property
+    def failure(self) -> str:
+        """Why the episode cannot continue ("" while it can): a plant instability or a bad trajectory output."""
+        return self._failed
+
+    def mark_failed(self, why: str) -> None:
+        """End the episode for ``why`` (step() then refuses until reset)."""
+        self._failed = why
+
+    @property
     def dt(self) -> float:
         """Policy period, s."""
         return 1.0 / self.policy_rate_hz
@@ -336,7 +345,7 @@ class ODQuadEnv(gym.Env):
         HELD.view(held, "BASELINE")[:] = self._hover_command
         HELD.view(held, "APPLIED")[:] = self._hover_command
         HELD.view(held, "WRENCH")[:] = loop.wrench_estimate
-        reference, ahead = self._references()
+        reference, ahead = self.references()
         observation = np.empty(self.layout.size, dtype=np.float32)
         step_kernel.write_observation(
             loop.state, held, reference, ahead, self.step_constants, np.empty(self.layout.size), observation
@@ -345,8 +354,8 @@ class ODQuadEnv(gym.Env):
         step_kernel.true_errors(self.plant.data.qpos, self.plant.data.qvel, held, reference, errors)
         return observation, self._info(errors, dict.fromkeys(REWARD_TERMS, 0.0), "")
 
-    def _references(self) -> tuple[np.ndarray, np.ndarray]:
-        """The reference row now and at the look-ahead (the trajectory-output order)."""
+    def references(self) -> tuple[np.ndarray, np.ndarray]:
+        """The reference row at the loop's time and at the look-ahead (the trajectory-output order)."""
         time = self.loop.time
         return self.loop.reference_row(), self._lookahead.row(time)
 
@@ -366,7 +375,7 @@ class ODQuadEnv(gym.Env):
                 failed = True
                 self._failed = f"plant instability: {error}"
                 period = loop.last_period
-            reference, ahead = self._references()
+            reference, ahead = self.references()
         except BaseException as error:
             # A trajectory callable returned a bad value (ValueError) or raised anything
             # else (its own bug, KeyboardInterrupt) during the period or the look-ahead:
@@ -386,7 +395,7 @@ class ODQuadEnv(gym.Env):
         step_kernel.finish_steps(
             data.qpos[None], data.qvel[None], loop.state[None], self.held[None], np.array([period.steps]),
             np.array([failed]), one, reference[None], ahead[None], action[None],
-            np.array([self._vehicle_in_contact()]), self.step_constants, observation, terms, errors, codes,
+            np.array([self.vehicle_in_contact()]), self.step_constants, observation, terms, errors, codes,
         )  # fmt: skip
         reason = TERMINATION_REASONS[codes[0] - 1] if codes[0] else ""
         terminated = bool(reason)
@@ -436,11 +445,13 @@ class ODQuadEnv(gym.Env):
         return state
 
     # -------------------------------------------------------------- helpers
-    def _vehicle_in_contact(self) -> bool:
+    def vehicle_in_contact(self) -> bool:
+        """Whether a vehicle collision geom touches anything now (the ``"collision"`` check)."""
         data = self.plant.data
         return bool(data.ncon and self._vehicle_geoms[data.contact.geom[: data.ncon]].any())
 
-    def _active_faults(self) -> dict:
+    def active_faults(self) -> dict:
+        """``info["faults"]``: the faults acting in the period that just ran, name -> parameters."""
         faults = self._faults.info()
         if self._gust_on:  # the gust acted during the period that just ran
             wind = self.episode.wind
@@ -467,6 +478,6 @@ class ODQuadEnv(gym.Env):
             "reward_terms": terms,
             "termination_reason": reason,
             "grasped": self.plant.grasped,
-            "faults": self._active_faults(),
+            "faults": self.active_faults(),
             "mismatch": self.mismatch_info(),
         }

@@ -22,7 +22,7 @@ from numba import njit
 from odquad_gym.envs.observation import default_layout
 from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
 from odquad_gym.fast.layout import Field, Layout
-from odquad_gym.fast.loop_kernels import S, _platform_rotation, _wrap, true_attitude
+from odquad_gym.fast.loop_kernels import S, platform_rotation, true_attitude, wrap
 from odquad_gym.params import ODQuadParams
 
 HELD = Layout("held", [
@@ -108,7 +108,7 @@ def true_errors(qpos, qvel, held, reference, errors):
         finite = finite and isfinite(qvel[i])
     for i in range(3):
         errors[E.POSITION + i] = reference[i] - qpos[i]
-        errors[E.ATTITUDE + i] = _wrap(reference[9 + i] - rpy[i])
+        errors[E.ATTITUDE + i] = wrap(reference[9 + i] - rpy[i])
     for i in range(2):
         errors[E.JOINT + i] = held[H.JOINT_REFERENCE + i] - qpos[7 + i]
     errors[E.HEIGHT] = qpos[2]
@@ -120,7 +120,7 @@ def true_errors(qpos, qvel, held, reference, errors):
 def _finish_one(qpos, qvel, state, held, steps, failed, reference, ahead, action, collision, k, raw, observation,
                 terms, errors):
     """One env of :func:`finish_steps`; returns the termination code."""
-    # --- the period's summary (FastClosedLoop._summary), kept where the observation reads it
+    # --- the period's summary (as FastClosedLoop.last_period holds it), kept where the observation reads it
     updates = steps + 1 if failed else steps
     for i in range(6):
         applied = state[S.APPLIED + i]
@@ -189,13 +189,13 @@ def write_observation(state, held, reference, ahead, k, raw, observation):
     non-finite values replaced (0 / +-clip), clipped, float32."""
     q = state[S.Q : S.Q + 8]
     qd = state[S.QD : S.QD + 8]
-    r0, _ = _platform_rotation(q)
+    r0, _ = platform_rotation(q)
     _to_platform(r0, reference[0] - q[0], reference[1] - q[1], reference[2] - q[2], raw, O.POS_ERROR)
     _to_platform(r0, reference[3] - qd[0], reference[4] - qd[1], reference[5] - qd[2], raw, O.VEL_ERROR)
     for i in range(3):
-        raw[O.ATT_ERROR + i] = _wrap(reference[9 + i] - q[3 + i])
+        raw[O.ATT_ERROR + i] = wrap(reference[9 + i] - q[3 + i])
         raw[O.RATE_ERROR + i] = reference[12 + i] - qd[3 + i]
-        raw[O.LOOKAHEAD_ATT + i] = _wrap(ahead[9 + i] - reference[9 + i])
+        raw[O.LOOKAHEAD_ATT + i] = wrap(ahead[9 + i] - reference[9 + i])
     for i in range(2):
         raw[O.ROLL_PITCH + i] = q[3 + i]
         raw[O.JOINT_ANGLES + i] = q[6 + i]

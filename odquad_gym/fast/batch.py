@@ -27,7 +27,7 @@ from odquad_gym.fast.mujoco_c import POINTERS, c_mj_step, pointer_row
 from odquad_gym.plant import PlantInstabilityError
 
 # the FastClosedLoop arrays that become rows of the batch's stacked buffers
-_STACKED = ("packed_params", "constants", "state", "_work", "_scratch", "_indices")
+_STACKED = ("packed_params", "constants", "state", "work", "scratch", "indices")
 
 
 @dataclass
@@ -53,7 +53,7 @@ class BatchedClosedLoop:
         self.size = len(self.loops)
         for name in _STACKED:
             stacked = np.stack([getattr(loop, name) for loop in self.loops])
-            setattr(self, name.lstrip("_"), stacked)
+            setattr(self, name, stacked)
             for row, loop in zip(stacked, self.loops):
                 setattr(loop, name, row)  # the loop now reads and writes its row of the batch
         rows = [pointer_row(loop.plant.model, loop.plant.data) for loop in self.loops]
@@ -81,8 +81,8 @@ class BatchedClosedLoop:
         noise = np.ones((n, n_steps, kernels.NOISE_WIDTH))
         for e in np.flatnonzero(active):
             loop = self.loops[e]
-            references[e] = loop._references(n_steps)
-            noise[e] = loop._noise(n_steps)
+            references[e] = loop.reference_rows(n_steps)
+            noise[e] = loop.noise_rows(n_steps)
         for field in ("APPLIED_SUM", "WRENCH_SUM", "SATURATION_SUM"):
             self.state[active, kernels.STATE.window(field)] = 0.0
         start = np.where(active, 0, n_steps).astype(np.int64)

@@ -132,14 +132,14 @@ class FastClosedLoop:
         self.constants = loop_constants(plant, controller, observer, sensor)
         self.packed_params = pack_params(controller.params)
         self.state = np.zeros(kernels.STATE.size)
-        self._work = make_work()
-        self._scratch = np.zeros((kernels.SCRATCH_ROWS, kernels.SCRATCH_WIDTH))
-        self._indices = np.zeros(kernels.INDICES_SIZE, dtype=np.int64)
-        self._indices[kernels.I_ACTUATORS : kernels.I_ACTUATORS + 6] = np.concatenate(
-            [plant._rotor_actuators, plant._servo_actuators]
-        )
-        self._indices[kernels.I_GRIPPER_SITE] = plant._gripper_site
-        self._indices[kernels.I_GRASP_SITE] = plant._grasp_site if plant.scene.with_object else plant._gripper_site
+        # the kernels' working arrays (loop_kernels.BUFFERS); public so that a
+        # BatchedClosedLoop can point them at its rows of the stacked buffers
+        self.work = make_work()
+        self.scratch = np.zeros((kernels.SCRATCH_ROWS, kernels.SCRATCH_WIDTH))
+        self.indices = np.zeros(kernels.INDICES_SIZE, dtype=np.int64)
+        self.indices[kernels.I_ACTUATORS : kernels.I_ACTUATORS + 6] = plant.actuator_ids
+        self.indices[kernels.I_GRIPPER_SITE] = plant.gripper_site_id
+        self.indices[kernels.I_GRASP_SITE] = plant.grasp_site_id
         self._parts = kernels.LoopParts(plant, controller, observer, sensor)
         self._lower = self.constants[kernels.K.LOWER : kernels.K.LOWER + 6].copy()
         self._upper = self.constants[kernels.K.UPPER : kernels.K.UPPER + 6].copy()
@@ -163,7 +163,7 @@ class FastClosedLoop:
     @property
     def buffers(self) -> tuple:
         """The kernels' buffer tuple (:data:`loop_kernels.BUFFERS`), views of this loop's arrays."""
-        return (self.packed_params, self.constants, self.state, self._work, self._scratch, self._indices)
+        return (self.packed_params, self.constants, self.state, self.work, self.scratch, self.indices)
 
     @property
     def c_stepping(self) -> bool:
@@ -247,8 +247,8 @@ class FastClosedLoop:
     def sensor_noise(self) -> SensorNoise:
         return self.sensor.noise
 
-    def _noise(self, n_steps: int) -> np.ndarray:
-        """The next ``n_steps`` rows of draws. Drawn NOISE_CHUNK rows ahead: a generator's stream
+    def noise_rows(self, n_steps: int) -> np.ndarray:
+        """The next ``n_steps`` rows of sensor draws (:data:`loop_kernels.NOISE_WIDTH` each), consumed. Drawn NOISE_CHUNK rows ahead: a generator's stream
         is the same drawn in one block or row by row, so the values are those of per-step draws."""
         if len(self._noise_rows) < n_steps:
             fresh = self._draw_noise(max(n_steps, NOISE_CHUNK) - len(self._noise_rows))
@@ -285,11 +285,12 @@ class FastClosedLoop:
         _, true_qd = self.plant.state()
         s[kernels.S.JOINT_RATE : kernels.S.JOINT_RATE + 2] = true_qd[6:8]
         s[kernels.S.MOCAP_VELOCITY : kernels.S.MOCAP_VELOCITY + 3] = true_qd[0:3]
-        kernels.measure(self._qpos, self._qvel, self._noise(1)[0], self.constants, s)
+        kernels.measure(self._qpos, self._qvel, self.noise_rows(1)[0], self.constants, s)
         return self.measurement
 
-    def _references(self, n_steps: int) -> np.ndarray:
-        """Reference rows of the next ``n_steps`` steps."""
+    def reference_rows(self, n_steps: int) -> np.ndarray:
+        """Reference rows (:data:`loop_kernels.REFERENCE_WIDTH`) of the next ``n_steps`` steps from
+        the loop's time; the next call continues after them."""
         return self._sampler.rows(self.time, n_steps)
 
     def reference_row(self) -> np.ndarray:
@@ -313,8 +314,8 @@ class FastClosedLoop:
     def run_input(self, n_steps: int, mode: int, policy_input: np.ndarray) -> PeriodSummary:
         """:meth:`run` with the input as (``loop_kernels.MODE_*``, 6 values)."""
         policy_input = np.ascontiguousarray(policy_input, dtype=float)
-        references = self._references(n_steps)
-        noise = self._noise(n_steps)
+        references = self.reference_rows(n_steps)
+        noise = self.noise_rows(n_steps)
         s = self.state
         s[kernels.S.APPLIED_SUM : kernels.S.APPLIED_SUM + 6] = 0.0
         s[kernels.S.WRENCH_SUM : kernels.S.WRENCH_SUM + 6] = 0.0

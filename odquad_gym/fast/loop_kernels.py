@@ -36,12 +36,12 @@ from numba import njit, prange
 from odquad_gym.fast.layout import Field, Layout
 from odquad_gym.fast.model_kernels import (
     N_COORDS,
-    _joint_rotations,
-    _platform_rotation,
     contact_jacobian_into,
     coriolis_matrix_into,
     generalized_force_into,
+    joint_rotations,
     mass_gravity_into,
+    platform_rotation,
 )
 from odquad_gym.fast.mujoco_c import P, physics_views
 from odquad_gym.sensors import MAX_POSE_LATENCY
@@ -193,7 +193,7 @@ STATUS_GRASP = 2
 # the compiled twin of odquad_gym.rotations.wrap_angle, which njit code cannot call; tests/test_fast_loop.py
 # holds the two equal
 @njit(cache=True, fastmath=False)
-def _wrap(angle):
+def wrap(angle):
     return (angle + pi) % (2.0 * pi) - pi
 
 
@@ -284,7 +284,7 @@ def measure(qpos, qvel, noise, constants, state):
     true_rpy = true_attitude(qpos)
     pose = (qpos[0], qpos[1], qpos[2], true_rpy[0], true_rpy[1], true_rpy[2], qvel[0], qvel[1], qvel[2])
     latency = int(constants[K.LATENCY_SAMPLES])
-    if latency > 0:  # SensorModel._delayed_pose: the pose of min(latency, samples so far) samples ago
+    if latency > 0:  # as SensorModel.measure delays it: the pose of min(latency, samples so far) samples ago
         read = _delay_line(state, S.POSE_HISTORY, S.HISTORY_COUNT, 9, latency, pose)
         pose = (state[read], state[read + 1], state[read + 2], state[read + 3], state[read + 4], state[read + 5],
                 state[read + 6], state[read + 7], state[read + 8])
@@ -317,7 +317,7 @@ def measure(qpos, qvel, noise, constants, state):
     b0 = qvel[3] + sw * noise[11]
     b1 = qvel[4] + sw * noise[12]
     b2 = qvel[5] + sw * noise[13]
-    r0, _ = _platform_rotation(state[S.Q : S.Q + 8])
+    r0, _ = platform_rotation(state[S.Q : S.Q + 8])
     w0 = r0[0] * b0 + r0[1] * b1 + r0[2] * b2
     w1 = r0[3] * b0 + r0[4] * b1 + r0[5] * b2
     w2 = r0[6] * b0 + r0[7] * b1 + r0[8] * b2
@@ -402,7 +402,7 @@ def control(reference, policy_input, mode, buffers, ctrl):
     gamma = scratch[B_VECTOR + 3]
     for i in range(3):
         error[i] = reference[i] - q[i]
-        error[3 + i] = _wrap(reference[9 + i] - q[3 + i])
+        error[3 + i] = wrap(reference[9 + i] - q[3 + i])
         error_rate[i] = reference[3 + i] - qd[i]
         error_rate[3 + i] = reference[12 + i] - qd[3 + i]
         gamma[i] = reference[6 + i]
@@ -426,8 +426,8 @@ def control(reference, policy_input, mode, buffers, ctrl):
         state[S.FORCE_WORLD + i] = force[i]
 
     # --- joint references from the force direction
-    r0, _ = _platform_rotation(q)  # row-major tuples
-    r1, r2 = _joint_rotations(r0, q[6], q[7])
+    r0, _ = platform_rotation(q)  # row-major tuples
+    r1, r2 = joint_rotations(r0, q[6], q[7])
     fp = (
         r0[0] * force[0] + r0[3] * force[1] + r0[6] * force[2],
         r0[1] * force[0] + r0[4] * force[1] + r0[7] * force[2],

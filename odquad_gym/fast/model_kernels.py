@@ -89,7 +89,7 @@ def make_work() -> np.ndarray:
 
 # ------------------------------------------------------------------ kinematics
 @njit(cache=True, fastmath=False)
-def _platform_rotation(q):
+def platform_rotation(q):
     """R0 = Rz(psi) Ry(theta) Rx(phi) row-major, and the world theta axis Rz(psi) e_y."""
     cf, sf = cos(q[3]), sin(q[3])
     ct, st = cos(q[4]), sin(q[4])
@@ -103,7 +103,7 @@ def _platform_rotation(q):
 
 
 @njit(cache=True, fastmath=False)
-def _joint_rotations(r0, alpha, beta):
+def joint_rotations(r0, alpha, beta):
     """R1 = R0 Rx(alpha), R2 = R1 Ry(beta), row-major.
 
     Rx(alpha) keeps column 0 and turns columns 1, 2 in their plane; Ry(beta) keeps
@@ -153,8 +153,8 @@ def _views(work):
 @njit(cache=True, fastmath=False)
 def _kinematics(q, params, rot, axes, h, theta, theta_axes):
     """Rotations, world axes, composite first moments and inertias, Theta_b a_j."""
-    r0, pitch_axis = _platform_rotation(q)
-    r1, r2 = _joint_rotations(r0, q[6], q[7])
+    r0, pitch_axis = platform_rotation(q)
+    r1, r2 = joint_rotations(r0, q[6], q[7])
     for i in range(3):
         for j in range(3):
             rot[i, j] = r0[3 * i + j]
@@ -391,7 +391,7 @@ def dynamics_terms_into(q, qd, params, work, mass_out, coriolis_out, gravity_out
 @njit(cache=True, fastmath=False)
 def contact_jacobian_into(q, params, out):
     """J_C (6, 8) into out: [contact point velocity; platform angular velocity]."""
-    r0, pitch_axis = _platform_rotation(q)
+    r0, pitch_axis = platform_rotation(q)
     rc0, rc1, rc2 = params[P_CONTACT], params[P_CONTACT + 1], params[P_CONTACT + 2]
     p0 = r0[0] * rc0 + r0[1] * rc1 + r0[2] * rc2
     p1 = r0[3] * rc0 + r0[4] * rc1 + r0[5] * rc2
@@ -418,8 +418,8 @@ def contact_jacobian_into(q, params, out):
 @njit(cache=True, fastmath=False)
 def rotations_into(q, out):
     """R0, R1, R2 into out (3, 3, 3)."""
-    r0, _ = _platform_rotation(q)
-    r1, r2 = _joint_rotations(r0, q[6], q[7])
+    r0, _ = platform_rotation(q)
+    r1, r2 = joint_rotations(r0, q[6], q[7])
     for i in range(3):
         for j in range(3):
             out[0, i, j] = r0[3 * i + j]
@@ -430,8 +430,8 @@ def rotations_into(q, out):
 @njit(cache=True, fastmath=False)
 def rotational_axes_into(q, out):
     """World axes a_k (8, 3) into out; rows 0-2 (positions) are zero, as in the reference."""
-    r0, pitch_axis = _platform_rotation(q)
-    r1, _ = _joint_rotations(r0, q[6], q[7])
+    r0, pitch_axis = platform_rotation(q)
+    r1, _ = joint_rotations(r0, q[6], q[7])
     for i in range(3):
         for j in range(3):
             out[i, j] = 0.0
@@ -452,8 +452,8 @@ def generalized_force_into(q, thrusts, joint_torques, params, out):
     m0 = arm * (thrusts[1] - thrusts[3])
     m1 = arm * (thrusts[2] - thrusts[0])
     m2 = drag * (thrusts[0] - thrusts[1] + thrusts[2] - thrusts[3])
-    r0, pitch_axis = _platform_rotation(q)
-    r1, r2 = _joint_rotations(r0, q[6], q[7])
+    r0, pitch_axis = platform_rotation(q)
+    r1, r2 = joint_rotations(r0, q[6], q[7])
     out[0] = r2[2] * f_z
     out[1] = r2[5] * f_z
     out[2] = r2[8] * f_z

@@ -244,6 +244,27 @@ class ODQuadPlant:
         hits = [f"{names[i]} x{w.number}" for i, w in enumerate(self.data.warning) if w.number]
         return "MuJoCo warnings: " + (", ".join(hits) if hits else "none")
 
+    # ------------------------------------------------- ids the compiled loop reads
+    @property
+    def actuator_ids(self) -> np.ndarray:
+        """(6,) MuJoCo actuator ids in the command's order: rotors 1-4 (thrust), then servos a, b."""
+        return np.concatenate([self._rotor_actuators, self._servo_actuators])
+
+    @property
+    def rotor_actuator_ids(self) -> np.ndarray:
+        """(4,) MuJoCo actuator ids of the rotors' thrust, rotor 1 first."""
+        return self._rotor_actuators.copy()
+
+    @property
+    def gripper_site_id(self) -> int:
+        """MuJoCo site id of the gripper point (where the contact wrench's moment is taken)."""
+        return int(self._gripper_site)
+
+    @property
+    def grasp_site_id(self) -> int:
+        """MuJoCo site id of the object's grasp point; the gripper's in a scene without an object."""
+        return int(self._grasp_site) if self._has_object else int(self._gripper_site)
+
     # --------------------------------------------------------- grasp, object
     def gripper_position(self) -> np.ndarray:
         return self.data.site_xpos[self._gripper_site].copy()
