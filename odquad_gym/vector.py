@@ -5,19 +5,23 @@ Registered as every id's ``vector_entry_point``::
     envs = gym.make_vec("ODQuad-GraspTransport-v0", num_envs=16, vectorization_mode="vector_entry_point",
                         action_mode="residual", **config_overrides)
 
-(``gym.make_vec`` picks it by default for these ids.) Composition, not a new env: the
-vector env holds N :class:`~odquad_gym.envs.odquad_env.ODQuadEnv` (each with its own
-MuJoCo plant, task, faults and generators) and steps them as the single env does, with
-the hot part batched:
+(``gym.make_vec`` picks it by default for these ids.) A thin ``VectorEnv`` over the core
+the single env also runs on: one :class:`~odquad_gym.envs.core.ODQuadCore` of N worlds
+(each with its own MuJoCo plant, task, faults and generators; ``envs``/``worlds``, their
+MuJoCo models and data ``models`` / ``datas``), which steps them as one batch:
 
-* the plant-side changes of the period (faults, wind) and the action mapping, per env
-  (:meth:`ODQuadEnv.begin_period`);
-* the control period of all N envs: one call of
+* the plant-side changes of the period (faults, wind) and the action mapping, per world
+  (:meth:`~odquad_gym.envs.core.World.begin_period`);
+* the control period of all N worlds: one call of
   :class:`~odquad_gym.fast.batch.BatchedClosedLoop` (sensors, observer, controller,
-  allocation, saturation and ``mj_step`` of each env's data, spread over the cores);
-* observation, reward terms, true errors and termination of all N envs: one call of
-  :func:`~odquad_gym.envs.step_kernel.finish_steps`, the kernel the single env uses;
-* the true contact wrench (one ``mj_forward``) only for the envs holding the object.
+  allocation, saturation and ``mj_step`` of each world's data, spread over the cores);
+* observation, reward terms, true errors and termination of all N worlds: one call of
+  :func:`~odquad_gym.envs.step_kernel.finish_steps`;
+* the info of all N worlds: the core's one builder (the true contact wrench, one
+  ``mj_forward``, only for the worlds holding the object).
+
+This module adds what only a vector env has: the seeds of N envs, the reset mask, the
+registry's time limit and the autoreset modes.
 
 So env e with seed s gives exactly what ``gym.make(id, ...)`` gives with seed s:
 the same states, rewards, termination steps and reasons (``tests/test_vector.py``).
@@ -56,31 +60,17 @@ from __future__ import annotations
 from typing import Any, ClassVar
 
 import numpy as np
-from gymnasium import logger
+from gymnasium import logger, spaces
+from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from odquad_gym.config import quote
-from odquad_gym.envs import step_kernel
-from odquad_gym.envs.action_modes import ACTION_SIZE, validate_action
-from odquad_gym.envs.odquad_env import SEED, ODQuadEnv, short_time_limit
-from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
-from odquad_gym.envs.step_kernel import ERRORS, H
-from odquad_gym.fast import loop_kernels as kernels
-from odquad_gym.fast.batch import BatchedClosedLoop
+from odquad_gym.envs.action_modes import action_space, validate_action
+from odquad_gym.envs.core import ODQuadCore, blank_infos, copy_info_rows, row_info
+from odquad_gym.envs.odquad_env import SEED, short_time_limit
 
 MAX_VECTOR_ENVS = 4096
-# the single env's info keys: (per-env shape, dtype); reward_terms is a dict of (N,) arrays
-INFO_FIELDS: dict[str, tuple[tuple[int, ...], Any]] = {
-    "pos_error": ((3,), np.float64), "att_error": ((3,), np.float64), "joint_error": ((2,), np.float64),
-    "wrench_true": ((6,), np.float64), "wrench_estimate": ((6,), np.float64), "baseline_action": ((6,), np.float64),
-    "applied_action": ((6,), np.float64), "baseline_saturation": ((6,), np.float64), "time": ((), np.float64),
-    "termination_reason": ((), object), "grasped": ((), bool), "faults": ((), object), "mismatch": ((), object),
-}
-_ARRAY_KEYS = tuple(key for key, (shape, _) in INFO_FIELDS.items() if shape)
-_SCALAR_KEYS = tuple(key for key, (shape, dtype) in INFO_FIELDS.items() if not shape and dtype is not object)
-_OBJECT_KEYS = tuple(key for key, (shape, dtype) in INFO_FIELDS.items() if dtype is object)
-_REASON_NAMES = np.array(["", *TERMINATION_REASONS], dtype=object)  # by termination code
 AUTORESET_MODES = {mode.value: mode for mode in AutoresetMode}
 
 
@@ -125,27 +115,42 @@ class ODQuadVectorEnv(VectorEnv):
             raise ValueError(f"max_episode_steps: expected a positive integer or None, got {quote(max_episode_steps)}")
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
-        self.envs = [ODQuadEnv(task, action_mode, trajectory, **overrides) for _ in range(self.num_envs)]
-        first = self.envs[0]
-        self.metadata["render_fps"] = first.policy_rate_hz
+        self.core = ODQuadCore(self.num_envs, task, action_mode, trajectory, name="ODQuadVectorEnv", **overrides)
+        self.metadata["render_fps"] = self.core.policy_rate_hz
         self.time_limit = None if max_episode_steps is None else int(max_episode_steps)
-        if short := short_time_limit(self.time_limit, first.max_episode_steps):
+        if short := short_time_limit(self.time_limit, self.core.max_episode_steps):
             logger.warn(short)
-        self.batch = BatchedClosedLoop([env.loop for env in self.envs])
-        self.held = np.stack([env.held for env in self.envs])
-        for row, env in zip(self.held, self.envs):
-            env.held = row  # each env's observation and info read its row
-        self.step_constants = first.step_constants
-        self.control_steps_per_action = first.control_steps_per_action
-        self.single_observation_space = first.observation_space
-        self.single_action_space = first.action_space
+        self.control_steps_per_action = self.core.control_steps_per_action
+        clip = self.core.layout.clip
+        self.single_observation_space = spaces.Box(-clip, clip, (self.core.layout.size,), np.float32)
+        self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.render_mode = None
+        self._generators: list[np.random.Generator | None] = [None] * self.num_envs  # each env's np_random
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
-        self._observations = np.zeros((self.num_envs, first.layout.size), dtype=np.float32)
-        self._episode_steps = np.zeros(self.num_envs, dtype=np.int64)  # policy steps of each env's episode
-        self._own_limits = np.array([env.max_episode_steps for env in self.envs], dtype=np.int64)
+
+    @property
+    def worlds(self) -> list:
+        """The N :class:`~odquad_gym.envs.core.World` (plant, loop, episode, configuration of each env)."""
+        return self.core.worlds
+
+    envs = worlds  # SB3's VecEnv get_attr / env_method read the sub-envs (agents.vec_env)
+
+    @property
+    def models(self) -> list:
+        """Each env's ``mujoco.MjModel``."""
+        return [world.model for world in self.core.worlds]
+
+    @property
+    def datas(self) -> list:
+        """Each env's ``mujoco.MjData``."""
+        return [world.data for world in self.core.worlds]
+
+    @property
+    def batch(self):
+        """The :class:`~odquad_gym.fast.batch.BatchedClosedLoop` of the envs' loops."""
+        return self.core.batch
 
     # --------------------------------------------------------------- gym API
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
@@ -159,15 +164,15 @@ class ODQuadVectorEnv(VectorEnv):
                                  f"{quote(mask)}" + (f" (dtype {mask.dtype}, shape {mask.shape})"
                                                      if isinstance(mask, np.ndarray) else ""))
         seeds = self._seeds(seed)
-        infos = self._blank_infos()
-        for e in np.flatnonzero(mask):
-            observation, info = self._reset_env(int(e), seeds[e])
-            self._observations[e] = observation
-            self._put_info(infos, info, int(e))
-            self._needs_reset[e] = False
+        rows = np.flatnonzero(mask)
+        for e in rows:  # as gymnasium.Env.reset: a seed makes a fresh generator, else the env's own goes on
+            if seeds[e] is not None or self._generators[e] is None:
+                self._generators[e], _ = seeding.np_random(seeds[e])
+        infos = self.core.reset(rows, self._generators)
+        self._needs_reset[rows] = False
         if seed is not None:
             self._np_random_seed = seeds[0] if isinstance(seed, (int, np.integer)) else None
-        return self._observations.copy(), infos
+        return self.core.observations.copy(), infos
 
     def _seeds(self, seed) -> list[int | None]:
         """One seed per env (:data:`~odquad_gym.envs.odquad_env.SEED` each): s + e for an integer s, or a list's."""
@@ -180,146 +185,48 @@ class ODQuadVectorEnv(VectorEnv):
 
     def step(self, actions):
         actions = validate_action(actions, batch=self.num_envs)
-        n = self.num_envs
-        rewards = np.zeros(n)
         reset_now = self._needs_reset & (self.autoreset_mode == AutoresetMode.NEXT_STEP)
         # DISABLED: a finished env waits for reset(options={"reset_mask": ...}) and is not stepped
         active = ~self._needs_reset
-        modes = np.zeros(n, dtype=np.int64)
-        inputs = np.zeros((n, ACTION_SIZE))
         for e in np.flatnonzero(active):
-            env = self.envs[e]
-            if env.episode is None or env.failure:
-                raise RuntimeError(f"ODQuadVectorEnv: env {e} cannot step ({env.failure or 'not reset'}); call reset()")
-            modes[e], inputs[e] = env.begin_period(actions[e])
-        period = self.batch.run(self.control_steps_per_action, modes, inputs, active)
-        references = np.zeros((n, kernels.REFERENCE_WIDTH))
-        ahead = np.zeros((n, kernels.REFERENCE_WIDTH))
-        collision = np.zeros(n, dtype=bool)
-        for e in np.flatnonzero(active):
-            env = self.envs[e]
-            if period.failed[e]:
-                env.mark_failed(f"plant instability: {period.warnings[e]}")
-            references[e], ahead[e] = env.references()
-            collision[e] = env.vehicle_in_contact()
-        terms = np.zeros((n, len(REWARD_TERMS)))
-        errors = np.zeros((n, ERRORS.size))
-        codes = np.zeros(n, dtype=np.int64)
-        qpos = np.stack([env.plant.data.qpos for env in self.envs])
-        qvel = np.stack([env.plant.data.qvel for env in self.envs])
-        step_kernel.finish_steps(
-            qpos, qvel, self.batch.state, self.held, period.steps, period.failed, active, references, ahead, actions,
-            collision, self.step_constants, self._observations, terms, errors, codes,
-        )  # fmt: skip
-        reasons = np.where(active, _REASON_NAMES[codes], "")
-        terminated = active & (codes != 0)
-        for i in range(len(REWARD_TERMS)):  # the single env's sum: term by term, in order
-            rewards += terms[:, i]
-        rewards[~active] = 0.0
-        self._episode_steps += active
-        truncated = active & (
-            (~terminated & (self._episode_steps >= self._own_limits))
-            | (self._episode_steps >= (self.time_limit or np.iinfo(np.int64).max))
-        )
-        infos = self._step_infos(active, errors, terms, reasons)
+            world = self.core.worlds[e]
+            if world.episode is None or world.failure:
+                raise RuntimeError(f"ODQuadVectorEnv: env {e} cannot step ({world.failure or 'not reset'}); "
+                                   "call reset()")
+        result = self.core.step(actions, active)
+        terminated = result.terminated
+        truncated = result.truncated | (active & (self.core.episode_steps >= (self.time_limit or np.iinfo(np.int64).max)))
+        infos = result.infos
         done = active & (terminated | truncated)
-        observations = self._observations.copy()
+        observations = result.observations.copy()
         if reset_now.any():
-            for e in np.flatnonzero(reset_now):
-                observation, info = self._reset_env(int(e))
-                observations[e] = self._observations[e] = observation
-                self._put_info(infos, info, int(e))
+            self._reset_rows(np.flatnonzero(reset_now), observations, infos)
         if self.autoreset_mode == AutoresetMode.DISABLED:
             self._needs_reset |= done
         else:
             self._needs_reset = done.copy()
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            rows = np.flatnonzero(done)
             final_observations = np.zeros_like(observations)
-            final_infos = self._blank_infos()
-            for e in np.flatnonzero(done):
-                final_observations[e] = observations[e]
-                self._put_info(final_infos, self.env_info(infos, int(e)), int(e))
-                observation, info = self._reset_env(int(e))
-                observations[e] = self._observations[e] = observation
-                self._put_info(infos, info, int(e))
+            final_observations[rows] = observations[rows]
+            final_infos = blank_infos(self.num_envs)
+            copy_info_rows(final_infos, infos, rows)
+            self._reset_rows(rows, observations, infos)
             infos["final_obs"], infos["_final_obs"] = final_observations, done.copy()
             infos["final_info"], infos["_final_info"] = final_infos, done.copy()
             self._needs_reset[:] = False
-        return observations, rewards, terminated, truncated, infos
+        return observations, result.rewards, terminated, truncated, infos
 
-    def _reset_env(self, e: int, seed: int | None = None):
-        self._episode_steps[e] = 0
-        return self.envs[e].reset(seed=seed)
-
-    def close_extras(self, **kwargs: Any) -> None:
-        for env in self.envs:
-            env.close()
-
-    # -------------------------------------------------------------- helpers
-    def _blank_infos(self) -> dict[str, Any]:
-        """Every key of the single env's info with room for N envs, every mask False."""
-        n = self.num_envs
-        infos: dict[str, Any] = {}
-        for key, (shape, dtype) in INFO_FIELDS.items():
-            infos[key] = np.full((n, *shape), "" if key == "termination_reason" else None, dtype=object) if dtype is object \
-                else np.zeros((n, *shape), dtype=dtype)
-            infos[f"_{key}"] = np.zeros(n, dtype=bool)
-        terms: dict[str, Any] = {}
-        for name in REWARD_TERMS:
-            terms[name], terms[f"_{name}"] = np.zeros(n), np.zeros(n, dtype=bool)
-        infos["reward_terms"], infos["_reward_terms"] = terms, np.zeros(n, dtype=bool)
-        return infos
+    def _reset_rows(self, rows: np.ndarray, observations: np.ndarray, infos: dict[str, Any]) -> None:
+        """Autoreset: the envs of ``rows`` start their next episode (their own generators go on);
+        their first observations and infos replace theirs in ``observations`` / ``infos``."""
+        copy_info_rows(infos, self.core.reset(rows, self._generators), rows)
+        observations[rows] = self.core.observations[rows]
 
     @staticmethod
-    def _put_info(infos: dict[str, Any], info: dict[str, Any], e: int) -> None:
-        """Write one env's info (the single env's dict) into row e of a batched info."""
-        for key in INFO_FIELDS:
-            infos[key][e] = info[key]
-            infos[f"_{key}"][e] = True
-        for name, value in info["reward_terms"].items():
-            infos["reward_terms"][name][e] = value
-            infos["reward_terms"][f"_{name}"][e] = True
-        infos["_reward_terms"][e] = True
-
-    def _step_infos(self, active: np.ndarray, errors: np.ndarray, terms: np.ndarray, reasons: np.ndarray) -> dict:
-        """The batched info of the envs that stepped (every key of the single env)."""
-        infos = self._blank_infos()
-        state = self.batch.state
-        rows = np.flatnonzero(active)
-        infos["pos_error"][rows] = ERRORS.view(errors, "POSITION")[rows]
-        infos["att_error"][rows] = ERRORS.view(errors, "ATTITUDE")[rows]
-        infos["joint_error"][rows] = ERRORS.view(errors, "JOINT")[rows]
-        infos["wrench_estimate"][rows] = kernels.STATE.view(state, "WRENCH")[rows]
-        infos["baseline_action"][rows] = self.held[rows, H.BASELINE : H.BASELINE + 6]
-        infos["applied_action"][rows] = self.held[rows, H.APPLIED : H.APPLIED + 6]
-        infos["baseline_saturation"][rows] = self.held[rows, H.SATURATION : H.SATURATION + 6]
-        infos["time"][rows] = state[rows, kernels.S.TIME]
-        infos["termination_reason"][rows] = reasons[rows]
-        for e in rows:
-            env = self.envs[e]
-            infos["grasped"][e] = grasped = env.plant.grasped
-            if grasped:
-                infos["wrench_true"][e] = env.plant.contact_wrench()
-            infos["faults"][e] = env.active_faults()
-            infos["mismatch"][e] = env.mismatch_info()
-        for i, name in enumerate(REWARD_TERMS):
-            infos["reward_terms"][name][rows] = terms[rows, i]
-            infos["reward_terms"][f"_{name}"][rows] = True
-        for key in (*INFO_FIELDS, "reward_terms"):
-            infos[f"_{key}"][rows] = True
-        return infos
-
-    def env_info(self, infos: dict[str, Any], e: int) -> dict[str, Any]:
+    def env_info(infos: dict[str, Any], e: int) -> dict[str, Any]:
         """Env e's info as the single env returns it, out of a batched info."""
-        # every batched info is built afresh per step, so row views need no copy
-        info: dict[str, Any] = {key: infos[key][e] for key in _ARRAY_KEYS}
-        for key in _SCALAR_KEYS:
-            info[key] = infos[key][e].item()
-        for key in _OBJECT_KEYS:
-            info[key] = infos[key][e]
-        terms = infos["reward_terms"]
-        info["reward_terms"] = {name: float(terms[name][e]) for name in REWARD_TERMS}
-        return info
+        return row_info(infos, e)
 
     def __repr__(self) -> str:
-        return f"ODQuadVectorEnv({self.envs[0].task_name}, num_envs={self.num_envs})"
+        return f"ODQuadVectorEnv({self.core.worlds[0].task_name}, num_envs={self.num_envs})"

@@ -124,7 +124,7 @@ def test_the_step_kernel_is_the_readable_observation_reward_and_termination():
         loop = base.loop
         reference = evaluate(loop.trajectory, loop.time)
         ahead = evaluate(loop.trajectory, loop.time + base.config["lookahead"])
-        held = base.held
+        held = base.world.held
         baseline = 2.0 * (info["baseline_action"] - base.loop.actuator_lower) / (
             base.loop.actuator_upper - base.loop.actuator_lower
         ) - 1.0
@@ -133,7 +133,7 @@ def test_the_step_kernel_is_the_readable_observation_reward_and_termination():
         assert np.abs(base.layout.pack(values) - observation).max() <= 1e-6  # float32
         q = base.plant.positions()
         errors = TrueErrors(reference.position - q[0:3], wrap_angle(reference.attitude - q[3:6]),
-                            loop.joint_reference - q[6:8], float(q[2]), True, base.vehicle_in_contact())
+                            loop.joint_reference - q[6:8], float(q[2]), True, base.world.vehicle_in_contact())
         assert termination_reason(errors, base.config) == info["termination_reason"]
         terms = reward_function.terms(errors, loop.last_period.applied_mean, np.clip(action, -1, 1), previous,
                                       terminated)

@@ -1,44 +1,30 @@
-"""The ODQuad Gymnasium environment: plant + baseline controller + observer + sensors + task + action mode."""
+"""The ODQuad Gymnasium environment: plant + baseline controller + observer + sensors + task + action mode.
+
+A thin ``gymnasium.Env`` over a :class:`~odquad_gym.envs.core.ODQuadCore` of one world:
+the core resets and steps it and builds its info (row 0 of the batched info), as it does
+for the N worlds of :class:`~odquad_gym.vector.ODQuadVectorEnv`.
+"""
 
 from __future__ import annotations
 
 # MUJOCO_GL: ``odquad_gym/__init__.py`` (which always runs before this module) sets
 # MUJOCO_GL=egl on a headless Linux machine unless the user set it; MuJoCo reads the
 # variable once, at its first import, which any odquad_gym submodule may trigger.
-import copy
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from odquad_gym import POLICY_RATE_HZ, check_mode_of_id, check_task_of_id
 from odquad_gym.config import integer, optional
-from odquad_gym.envs import step_kernel
-from odquad_gym.envs.action_modes import action_space, make_action_mode, validate_action
-from odquad_gym.envs.env_config import CONTROL_RATE_HZ, load_env_config
-from odquad_gym.envs.observation import default_layout
+from odquad_gym.envs.action_modes import action_space, validate_action
+from odquad_gym.envs.core import ODQuadCore, row_info
 from odquad_gym.envs.rendering import RENDERERS
-from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
-from odquad_gym.envs.step_kernel import HELD, H
-from odquad_gym.fast.closed_loop import ReferenceSampler, build_loop
-from odquad_gym.faults import FaultInjector
-from odquad_gym.params import ODQuadParams
-from odquad_gym.plant import PlantInstabilityError
-from odquad_gym.plant.plant import VEHICLE_BODIES
-from odquad_gym.tasks import TASKS
-from odquad_gym.trajectories import Hover
 
 # ``reset(seed=...)``: None or a non-negative integer (a numpy integer too), never a bool,
 # a float or a string (Gymnasium's seeding takes True as 1 and refuses numpy integers)
 SEED = optional(integer(0))
-
-
-def vehicle_collision_geoms(plant) -> np.ndarray:
-    """(ngeom,) bool: the vehicle's colliding geoms (they collide with the ground and the table only)."""
-    model = plant.model
-    bodies = [model.body(name).id for name in VEHICLE_BODIES]
-    return np.isin(model.geom_bodyid, bodies) & (model.geom_contype != 0)
+_ONE = np.ones(1, dtype=bool)  # the core's active mask of the one world
 
 
 def short_time_limit(time_limit: int | None, episode_steps: int) -> str:
@@ -72,6 +58,8 @@ class ODQuadEnv(gym.Env):
     (``odquad_gym.tasks``) draws the reference and the randomization at reset; the *action
     mode* (``odquad_gym.envs.action_modes``) maps the action to the loop's input; the
     observation layout, reward and termination are in ``observation.py`` and ``reward.py``.
+    The env is one world of ``odquad_gym.envs.core.ODQuadCore``, which the vector env
+    shares; ``env.unwrapped.model`` and ``env.unwrapped.data`` are its MuJoCo model and data.
 
     **Timing.** Physics and controller at 1 kHz (plant timestep 1e-3 s); the policy acts
     at ``policy_rate_hz`` (must divide 1000; ``None``, the default, is the action mode's
@@ -211,7 +199,8 @@ class ODQuadEnv(gym.Env):
     observer keep; ``info["mismatch"]`` gives the episode's values (``{}`` when off).
 
     **Vector env.** ``gym.make_vec(id, num_envs=N)`` gives ``odquad_gym.vector.ODQuadVectorEnv``:
-    N of these envs stepped by one compiled call, env e equal to this env with seed s + e.
+    a core of N such worlds stepped by one compiled call, env e equal to this env with seed
+    s + e (its ``models`` and ``datas`` are the worlds' MuJoCo models and data).
 
     **Randomization** at reset, from ``self.np_random`` only (``reset(seed=s)`` reproduces
     an episode, on a fresh or a used env): the task's reference (hover pose; sum-of-sines
@@ -243,184 +232,65 @@ class ODQuadEnv(gym.Env):
         env_id: str | None = None,
         **overrides: Any,
     ) -> None:
-        if task not in TASKS:
-            raise ValueError(f"task: {task!r} is not one of {sorted(TASKS)}")
-        check_task_of_id(env_id, task, action_mode)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']} or None")
-        if trajectory is not None and not callable(trajectory):
-            raise ValueError(f"trajectory: expected None or a callable t -> 6 arrays, got {trajectory!r}")
         if render_mode is not None:
             RENDERERS[render_mode].check_available()
-        self.task = TASKS[task]()
-        self.task_name = task
-        self.config = load_env_config(task, self.task.schema, overrides, where=f"ODQuad {task!r}")
-        self.task.check_config(self.config)
-        self.user_trajectory = trajectory
+        self.core = ODQuadCore(1, task, action_mode, trajectory, env_id, name="ODQuadEnv", **overrides)
         self.render_mode = render_mode
-        self.params = ODQuadParams.default()
-        self.scene = self.task.scene(self.config)
-        # the compiled loop, with a placeholder trajectory; reset() sets the episode's trajectory and sensor seed
-        self.loop = build_loop(
-            Hover(self.scene.vehicle_start), compensation=self.config["wrench_compensation"], scene=self.scene,
-            noise=self.config["sensor_noise"], controller_config=self.config["controller"], fast=True,
-            params=self.params, motor_lag=self.config["motor_lag"],
-        )
-        self.plant = self.loop.plant
-        if not np.isclose(self.plant.timestep, 1.0 / CONTROL_RATE_HZ):
-            raise ValueError(f"plant timestep: the envs run physics and control at {CONTROL_RATE_HZ} Hz, "
-                             f"got {self.plant.timestep} s")
-        lower, upper = self.loop.actuator_lower, self.loop.actuator_upper
-        self.action_mode = make_action_mode(action_mode, self.config, lower, upper)
-        self.layout = default_layout(self.params, self.config["observation_clip"])
+        self.world = world = self.core.worlds[0]
+        # the world's parts and configuration, as env.unwrapped.<name>
+        self.task, self.task_name, self.config = world.task, world.task_name, world.config
+        self.params, self.scene, self.loop, self.plant = world.params, world.scene, world.loop, world.plant
+        self.user_trajectory, self.action_mode, self.layout = world.user_trajectory, world.action_mode, world.layout
+        self.step_constants, self.policy_rate_hz = world.step_constants, world.policy_rate_hz
+        self.control_steps_per_action = world.control_steps_per_action
+        self.episode_duration, self.max_episode_steps = world.episode_duration, world.max_episode_steps
         clip = self.layout.clip
         self.observation_space = spaces.Box(-clip, clip, (self.layout.size,), np.float32)
         self.action_space = action_space()
-        self.step_constants = step_kernel.step_constants(self.config, self.params, self.layout, lower, upper)
-        # None: the action mode's default; the resolved rate is what the config records
-        self.config["policy_rate_hz"] = self.config["policy_rate_hz"] or POLICY_RATE_HZ[action_mode]
-        self.policy_rate_hz = self.config["policy_rate_hz"]
-        self.control_steps_per_action = CONTROL_RATE_HZ // self.policy_rate_hz
-        self.episode_duration = self.task.duration(self.config)
-        self.max_episode_steps = max(1, round(self.episode_duration * self.policy_rate_hz))
-        check_mode_of_id(env_id, action_mode, self.max_episode_steps, self.policy_rate_hz)
         self.metadata = {**type(self).metadata, "render_fps": self.policy_rate_hz}
-        self._hover_command = self.params.hover_command
-        # what the observation and info hold between steps (step_kernel.HELD); a vector env
-        # points it at its row of the batch
-        self.held = np.zeros(HELD.size)
-        self._vehicle_geoms = vehicle_collision_geoms(self.plant)
         self._renderer = None
-        self.episode = None  # EpisodeSetup of the current episode, after reset()
-        self._mismatch_info: dict = {}
-        self._faults: FaultInjector | None = None
-        self._gust_on = False
-        self._failed = ""
-
-    @property
-    def failure(self) -> str:
-        """Why the episode cannot continue ("" while it can): a plant instability or a bad trajectory output."""
-        return self._failed
-
-    def mark_failed(self, why: str) -> None:
-        """End the episode for ``why`` (step() then refuses until reset)."""
-        self._failed = why
 
     @property
     def dt(self) -> float:
         """Policy period, s."""
-        return 1.0 / self.policy_rate_hz
+        return self.world.dt
+
+    @property
+    def model(self):
+        """The ``mujoco.MjModel`` of the plant (as in Gymnasium's MuJoCo envs)."""
+        return self.world.model
+
+    @property
+    def data(self):
+        """The ``mujoco.MjData`` of the plant (as in Gymnasium's MuJoCo envs)."""
+        return self.world.data
+
+    @property
+    def episode(self):
+        """The current episode's ``EpisodeSetup`` (None before a reset, or after one that raised)."""
+        return self.world.episode
 
     # --------------------------------------------------------------- gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Draw a new episode from ``self.np_random`` (seeded by ``seed``, :data:`SEED`); ``options`` is unused."""
         super().reset(seed=SEED("seed", seed))
-        self.episode = None  # a reset that raises (bad user trajectory) leaves no episode to step
-        setup = self.task.sample_episode(self.np_random, self.config, self.params, self.scene, self.user_trajectory)
-        loop = self.loop
-        loop.trajectory = setup.trajectory
-        loop.grasp_rule = setup.grasp_rule
-        loop.seed_sensor(setup.sensor_seed)
-        low, high = self.config["sensor_noise_scale_range"]
-        scale = 1.0 if low == high == 1.0 else float(self.np_random.uniform(low, high))
-        noise = self.config["sensor_noise"].scaled(scale)
-        loop.set_sensor_noise(noise if setup.mismatch is None else setup.mismatch.sensor_noise(noise))
-        setup.configure_model(self.plant)
-        loop.reset(setup.initial_q, setup.initial_qd)
-        setup.place_objects(self.plant)
-        self._faults = FaultInjector(self.plant, setup.faults)
-        self._mismatch_info = {} if setup.mismatch is None else setup.mismatch.info()
-        self._faults.update(loop.time)  # faults with onset 0 act from the first step
-        self._gust_on = False
-        self._wind_applied = False
-        self.episode = setup
-        self._failed = ""
-        self._steps = 0
-        self._lookahead = ReferenceSampler(setup.trajectory, self.plant.timestep, self.config["lookahead"])
-        held = self.held
-        held[:] = 0.0
-        # the gimbal angles that point the thrust up at the initial attitude, which is
-        # where the controller's joint-reference filter starts at the first step
-        HELD.view(held, "JOINT_REFERENCE")[:] = setup.initial_q[6:8]
-        HELD.view(held, "BASELINE")[:] = self._hover_command
-        HELD.view(held, "APPLIED")[:] = self._hover_command
-        HELD.view(held, "WRENCH")[:] = loop.wrench_estimate
-        reference, ahead = self.references()
-        observation = np.empty(self.layout.size, dtype=np.float32)
-        step_kernel.write_observation(
-            loop.state, held, reference, ahead, self.step_constants, np.empty(self.layout.size), observation
-        )
-        errors = np.zeros(step_kernel.ERRORS.size)
-        step_kernel.true_errors(self.plant.data.qpos, self.plant.data.qvel, held, reference, errors)
-        return observation, self._info(errors, dict.fromkeys(REWARD_TERMS, 0.0), "")
-
-    def references(self) -> tuple[np.ndarray, np.ndarray]:
-        """The reference row at the loop's time and at the look-ahead (the trajectory-output order)."""
-        time = self.loop.time
-        return self.loop.reference_row(), self._lookahead.row(time)
+        infos = self.core.reset([0], [self.np_random])
+        return self.core.observations[0].copy(), row_info(infos, 0)
 
     def step(self, action):
-        if self.episode is None:
+        world = self.world
+        if world.episode is None:
             raise RuntimeError("ODQuadEnv: call reset() before step()")
-        if self._failed:
-            raise RuntimeError(f"ODQuadEnv: the episode cannot continue ({self._failed}); call reset()")
-        action = validate_action(action)
-        mode, policy_input = self.begin_period(action)
-        loop = self.loop
-        failed = False
-        try:
-            try:
-                period = loop.run_input(self.control_steps_per_action, mode, policy_input)
-            except PlantInstabilityError as error:
-                failed = True
-                self._failed = f"plant instability: {error}"
-                period = loop.last_period
-            reference, ahead = self.references()
-        except BaseException as error:
-            # A trajectory callable returned a bad value (ValueError) or raised anything
-            # else (its own bug, KeyboardInterrupt) during the period or the look-ahead:
-            # time has advanced but the step is not counted, so the episode stops here,
-            # consistently (step() refuses until reset). The error propagates unchanged in
-            # kind; a ValueError gets the time and the hint.
-            self._failed = f"bad trajectory output ({type(error).__name__}: {error})"
-            if isinstance(error, ValueError):
-                raise ValueError(f"ODQuadEnv.step at t={loop.time:.3f} s: {error}; call reset()") from error
-            raise
-        one = np.ones(1, dtype=bool)
-        observation = np.empty((1, self.layout.size), dtype=np.float32)
-        terms = np.empty((1, len(REWARD_TERMS)))
-        errors = np.empty((1, step_kernel.ERRORS.size))
-        codes = np.zeros(1, dtype=np.int64)
-        data = self.plant.data
-        step_kernel.finish_steps(
-            data.qpos[None], data.qvel[None], loop.state[None], self.held[None], np.array([period.steps]),
-            np.array([failed]), one, reference[None], ahead[None], action[None],
-            np.array([self.vehicle_in_contact()]), self.step_constants, observation, terms, errors, codes,
-        )  # fmt: skip
-        reason = TERMINATION_REASONS[codes[0] - 1] if codes[0] else ""
-        terminated = bool(reason)
-        reward_terms = dict(zip(REWARD_TERMS, terms[0].tolist()))
-        reward = float(sum(reward_terms.values()))
-        self._steps += 1
-        truncated = not terminated and self._steps >= self.max_episode_steps
-        info = self._info(errors[0], reward_terms, reason)
+        if world.failure:
+            raise RuntimeError(f"ODQuadEnv: the episode cannot continue ({world.failure}); call reset()")
+        result = self.core.step(validate_action(action)[None], _ONE)
+        info = row_info(result.infos, 0)
         if self.render_mode == "human":
             self.render()
-        return observation[0], reward, terminated, truncated, info
-
-    def begin_period(self, action: np.ndarray) -> tuple[int, np.ndarray]:
-        """The plant-side changes of this policy period (faults, wind), made in the MuJoCo model/data
-        before the loop runs; returns the loop's (mode, input) for the validated ``action``."""
-        time = self.loop.time
-        if self._faults.pending:
-            self._faults.update(time)
-        gust_on = self.episode.wind.gust_active(time)
-        if gust_on != self._gust_on or not self._wind_applied:
-            # the force only changes when the gust starts or ends (reset clears it in MjData)
-            self.plant.set_platform_disturbance(self.episode.wind.force(time))
-            self._wind_applied = True
-        self._gust_on = gust_on
-        return self.action_mode.loop_input(action)
+        return (result.observations[0].copy(), float(result.rewards[0]), bool(result.terminated[0]),
+                bool(result.truncated[0]), info)
 
     def render(self):
         if self.render_mode is None:
@@ -429,7 +299,7 @@ class ODQuadEnv(gym.Env):
         if self._renderer is None:
             c = self.config
             self._renderer = RENDERERS[self.render_mode](
-                self.plant.model, self.plant.data, c["render_width"], c["render_height"], c["render_camera"]
+                self.model, self.data, c["render_width"], c["render_height"], c["render_camera"]
             )
         return self._renderer.render()
 
@@ -443,41 +313,3 @@ class ODQuadEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None  # GL contexts and viewers do not pickle; recreated on render()
         return state
-
-    # -------------------------------------------------------------- helpers
-    def vehicle_in_contact(self) -> bool:
-        """Whether a vehicle collision geom touches anything now (the ``"collision"`` check)."""
-        data = self.plant.data
-        return bool(data.ncon and self._vehicle_geoms[data.contact.geom[: data.ncon]].any())
-
-    def active_faults(self) -> dict:
-        """``info["faults"]``: the faults acting in the period that just ran, name -> parameters."""
-        faults = self._faults.info()
-        if self._gust_on:  # the gust acted during the period that just ran
-            wind = self.episode.wind
-            faults["gust"] = {"force": float(np.linalg.norm(wind.gust)), "start": wind.gust_start, "end": wind.gust_end}
-        return faults
-
-    def mismatch_info(self) -> dict:
-        """``info["mismatch"]``: the episode's plant (a fresh copy, so that no two infos share it), ``{}`` when off."""
-        return copy.deepcopy(self._mismatch_info) if self._mismatch_info else {}
-
-    def _info(self, errors: np.ndarray, terms: dict, reason: str) -> dict:
-        """The step's info from the true errors (``step_kernel.ERRORS`` row) and the held values."""
-        held = self.held
-        return {
-            "pos_error": step_kernel.ERRORS.view(errors, "POSITION").copy(),
-            "att_error": step_kernel.ERRORS.view(errors, "ATTITUDE").copy(),
-            "joint_error": step_kernel.ERRORS.view(errors, "JOINT").copy(),
-            "wrench_true": self.plant.contact_wrench(),
-            "wrench_estimate": self.loop.wrench_estimate,
-            "baseline_action": held[H.BASELINE : H.BASELINE + 6].copy(),
-            "applied_action": held[H.APPLIED : H.APPLIED + 6].copy(),
-            "baseline_saturation": held[H.SATURATION : H.SATURATION + 6].copy(),
-            "time": float(self.loop.time),
-            "reward_terms": terms,
-            "termination_reason": reason,
-            "grasped": self.plant.grasped,
-            "faults": self.active_faults(),
-            "mismatch": self.mismatch_info(),
-        }

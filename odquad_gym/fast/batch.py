@@ -7,7 +7,8 @@ arrays and points each loop's own arrays at its row, so everything a single loop
 (reset, noise changes, properties) keeps working and writes into the batch. One
 :meth:`run` is then one call of :func:`loop_kernels.run_batch`, which runs every loop's
 sensors, observer, controller, allocation, saturation and MuJoCo's C ``mj_step`` on its
-own ``MjData``, the loops spread over the cores by Numba's threads.
+own ``MjData``, the loops spread over the cores by Numba's threads (a batch of one
+loop runs that loop's own :meth:`FastClosedLoop.run_input`: same results, no thread pool).
 
 Per loop and period, Python only samples the reference and the sensor noise (each loop
 from its own generators, so the streams are those of the single loop) and reacts to the
@@ -51,6 +52,12 @@ class BatchedClosedLoop:
             raise ValueError("BatchedClosedLoop: expected at least one loop")
         self.loops = list(loops)
         self.size = len(self.loops)
+        self._stack()
+        self._status = np.zeros(self.size, dtype=np.int64)
+        self._last_step = np.zeros(self.size, dtype=np.int64)
+
+    def _stack(self) -> None:
+        """Stack the loops' buffers (their values now) and point each loop at its row; find MuJoCo's C step."""
         for name in _STACKED:
             stacked = np.stack([getattr(loop, name) for loop in self.loops])
             setattr(self, name, stacked)
@@ -58,10 +65,20 @@ class BatchedClosedLoop:
                 setattr(loop, name, row)  # the loop now reads and writes its row of the batch
         rows = [pointer_row(loop.plant.model, loop.plant.data) for loop in self.loops]
         self._mj_step = c_mj_step()
-        self.compiled = self._mj_step is not None and all(row is not None for row in rows)
+        # one loop runs its own period (FastClosedLoop.run_input, the same results): the
+        # threads of one compiled call of the batch only pay from two loops on
+        self.compiled = self.size > 1 and self._mj_step is not None and all(row is not None for row in rows)
         self.pointers = np.stack(rows) if self.compiled else np.zeros((self.size, POINTERS.size), dtype=np.int64)
-        self._status = np.zeros(self.size, dtype=np.int64)
-        self._last_step = np.zeros(self.size, dtype=np.int64)
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        for name in ("_mj_step", "pointers", *_STACKED):  # a C function and addresses; rows that unpickle as copies
+            state.pop(name)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._stack()
 
     def run(self, n_steps: int, modes: np.ndarray, policy_inputs: np.ndarray, active: np.ndarray) -> BatchedPeriod:
         """``n_steps`` control steps of every ``active`` loop, loop e with input ``policy_inputs[e]``
@@ -113,13 +130,11 @@ class BatchedClosedLoop:
         return BatchedPeriod(steps, failed, warnings)
 
     def _run_each(self, n_steps, modes, policy_inputs, active, steps, failed, warnings) -> BatchedPeriod:
-        """Where MuJoCo's C function cannot be reached: each loop's own run, one after another."""
-        inputs = {kernels.MODE_BASELINE: lambda u: {}, kernels.MODE_CORRECTION: lambda u: {"correction": u},
-                  kernels.MODE_COMMAND: lambda u: {"command": u}}
+        """One loop, or where MuJoCo's C function cannot be reached: each loop's own run, one after another."""
         for e in np.flatnonzero(active):
             loop = self.loops[e]
             try:
-                steps[e] = loop.run(n_steps, **inputs[int(modes[e])](policy_inputs[e])).steps
+                steps[e] = loop.run_input(n_steps, int(modes[e]), policy_inputs[e]).steps
             except PlantInstabilityError as error:
                 failed[e], steps[e], warnings[e] = True, loop.last_period.steps, str(error)
         return BatchedPeriod(steps, failed, warnings)

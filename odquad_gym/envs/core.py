@@ -1,0 +1,421 @@
+"""The batch-first core under both envs: N worlds of one task, reset and stepped as one batch.
+
+:class:`ODQuadCore` owns N :class:`World` (each with its own MuJoCo plant and ``MjData``,
+compiled closed loop, task episode, faults, wind and generators), their loops' kernel
+buffers stacked by one :class:`~odquad_gym.fast.batch.BatchedClosedLoop`, and the values
+each world's observation and info hold between steps (one (N, :data:`HELD`) array). Its
+:meth:`~ODQuadCore.step` is the one definition of a policy step, for any N:
+
+1. per world, the plant-side changes of the period (faults, wind) and the action mapping
+   (:meth:`World.begin_period`);
+2. the control period of every world: one :meth:`BatchedClosedLoop.run` (sensors,
+   observer, controller, allocation, saturation and ``mj_step``, the worlds spread over
+   the cores; at N = 1 the loop's own run, without a thread pool);
+3. observation, reward terms, true errors and termination of every world: one
+   :func:`~odquad_gym.envs.step_kernel.finish_steps`;
+4. the info of every world: one builder, :meth:`ODQuadCore.infos`, arrays with the world
+   axis first.
+
+:class:`~odquad_gym.envs.odquad_env.ODQuadEnv` is a ``gymnasium.Env`` over a core of
+N = 1 (its info is row 0 of the batched info, :func:`row_info`) and
+:class:`~odquad_gym.vector.ODQuadVectorEnv` a ``VectorEnv`` over a core of N; so world e
+of a vector env seeded s + e is the single env seeded s + e, bit for bit
+(``tests/test_vector.py``).
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from odquad_gym import POLICY_RATE_HZ, check_mode_of_id, check_task_of_id
+from odquad_gym.envs import step_kernel
+from odquad_gym.envs.action_modes import ACTION_SIZE, make_action_mode
+from odquad_gym.envs.env_config import CONTROL_RATE_HZ, load_env_config
+from odquad_gym.envs.observation import default_layout
+from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
+from odquad_gym.envs.step_kernel import ERRORS, HELD
+from odquad_gym.fast import loop_kernels as kernels
+from odquad_gym.fast.batch import BatchedClosedLoop
+from odquad_gym.fast.closed_loop import ReferenceSampler, build_loop
+from odquad_gym.faults import FaultInjector
+from odquad_gym.params import ODQuadParams
+from odquad_gym.plant.plant import VEHICLE_BODIES
+from odquad_gym.tasks import TASKS
+from odquad_gym.trajectories import Hover
+
+# the info's keys: (per-world shape, dtype); reward_terms is a dict of (N,) arrays besides
+INFO_FIELDS: dict[str, tuple[tuple[int, ...], Any]] = {
+    "pos_error": ((3,), np.float64), "att_error": ((3,), np.float64), "joint_error": ((2,), np.float64),
+    "wrench_true": ((6,), np.float64), "wrench_estimate": ((6,), np.float64), "baseline_action": ((6,), np.float64),
+    "applied_action": ((6,), np.float64), "baseline_saturation": ((6,), np.float64), "time": ((), np.float64),
+    "termination_reason": ((), object), "grasped": ((), bool), "faults": ((), object), "mismatch": ((), object),
+}  # the single env's order, with reward_terms after time
+# how row_info reads each key's row: a view of the (k,) array, a Python scalar, or the object itself
+_ROW_KINDS = tuple((key, "scalar" if not shape and dtype is not object else "as is")
+                   for key, (shape, dtype) in INFO_FIELDS.items())
+REASON_NAMES = np.array(["", *TERMINATION_REASONS], dtype=object)  # by termination code (step_kernel)
+
+
+def vehicle_collision_geoms(plant) -> np.ndarray:
+    """(ngeom,) bool: the vehicle's colliding geoms (they collide with the ground and the table only)."""
+    model = plant.model
+    bodies = [model.body(name).id for name in VEHICLE_BODIES]
+    return np.isin(model.geom_bodyid, bodies) & (model.geom_contype != 0)
+
+
+class World:
+    """One world of a core: a task's plant, compiled loop and action mode, and its episode's draws.
+
+    Built from the env's arguments (``task``, ``action_mode``, ``trajectory``, ``env_id``,
+    the config ``overrides``; see :class:`~odquad_gym.envs.odquad_env.ODQuadEnv`), each
+    validated here, so both envs refuse the same arguments with the same messages.
+    A vector env's ``envs`` are its worlds (SB3's ``get_attr`` reads them).
+    """
+
+    render_mode = None  # a world does not render (the single env renders its world)
+
+    def __init__(self, task: str, action_mode: str, trajectory=None, env_id: str | None = None,
+                 overrides: dict[str, Any] | None = None) -> None:
+        if task not in TASKS:
+            raise ValueError(f"task: {task!r} is not one of {sorted(TASKS)}")
+        check_task_of_id(env_id, task, action_mode)
+        if trajectory is not None and not callable(trajectory):
+            raise ValueError(f"trajectory: expected None or a callable t -> 6 arrays, got {trajectory!r}")
+        self.task = TASKS[task]()
+        self.task_name = task
+        self.config = load_env_config(task, self.task.schema, dict(overrides or {}), where=f"ODQuad {task!r}")
+        self.task.check_config(self.config)
+        self.user_trajectory = trajectory
+        self.params = ODQuadParams.default()
+        self.scene = self.task.scene(self.config)
+        # the compiled loop, with a placeholder trajectory; reset() sets the episode's trajectory and sensor seed
+        self.loop = build_loop(
+            Hover(self.scene.vehicle_start), compensation=self.config["wrench_compensation"], scene=self.scene,
+            noise=self.config["sensor_noise"], controller_config=self.config["controller"], fast=True,
+            params=self.params, motor_lag=self.config["motor_lag"],
+        )
+        self.plant = self.loop.plant
+        if not np.isclose(self.plant.timestep, 1.0 / CONTROL_RATE_HZ):
+            raise ValueError(f"plant timestep: the envs run physics and control at {CONTROL_RATE_HZ} Hz, "
+                             f"got {self.plant.timestep} s")
+        lower, upper = self.loop.actuator_lower, self.loop.actuator_upper
+        self.action_mode = make_action_mode(action_mode, self.config, lower, upper)
+        self.layout = default_layout(self.params, self.config["observation_clip"])
+        self.step_constants = step_kernel.step_constants(self.config, self.params, self.layout, lower, upper)
+        # None: the action mode's default; the resolved rate is what the config records
+        self.config["policy_rate_hz"] = self.config["policy_rate_hz"] or POLICY_RATE_HZ[action_mode]
+        self.policy_rate_hz = self.config["policy_rate_hz"]
+        self.control_steps_per_action = CONTROL_RATE_HZ // self.policy_rate_hz
+        self.episode_duration = self.task.duration(self.config)
+        self.max_episode_steps = max(1, round(self.episode_duration * self.policy_rate_hz))
+        check_mode_of_id(env_id, action_mode, self.max_episode_steps, self.policy_rate_hz)
+        # what the observation and info hold between steps (step_kernel.HELD); the core
+        # points it at this world's row of its stacked array
+        self.held = np.zeros(HELD.size)
+        self._vehicle_geoms = vehicle_collision_geoms(self.plant)
+        self.episode = None  # EpisodeSetup of the current episode, after reset()
+        self._mismatch_info: dict = {}
+        self._faults: FaultInjector | None = None
+        self._lookahead: ReferenceSampler | None = None
+        self._gust_on = False
+        self._wind_applied = False
+        self._failed = ""
+
+    @property
+    def dt(self) -> float:
+        """Policy period, s."""
+        return 1.0 / self.policy_rate_hz
+
+    @property
+    def model(self):
+        """The world's ``mujoco.MjModel``."""
+        return self.plant.model
+
+    @property
+    def data(self):
+        """The world's ``mujoco.MjData``."""
+        return self.plant.data
+
+    @property
+    def failure(self) -> str:
+        """Why the episode cannot continue ("" while it can): a plant instability or a bad trajectory output."""
+        return self._failed
+
+    def mark_failed(self, why: str) -> None:
+        """End the episode for ``why``: the env refuses to step it until reset."""
+        self._failed = why
+
+    def reset(self, np_random: np.random.Generator) -> None:
+        """Draw a new episode from ``np_random`` (the env's generator, the only source of the draws)."""
+        self.episode = None  # a reset that raises (bad user trajectory) leaves no episode to step
+        setup = self.task.sample_episode(np_random, self.config, self.params, self.scene, self.user_trajectory)
+        loop = self.loop
+        loop.trajectory = setup.trajectory
+        loop.grasp_rule = setup.grasp_rule
+        loop.seed_sensor(setup.sensor_seed)
+        low, high = self.config["sensor_noise_scale_range"]
+        scale = 1.0 if low == high == 1.0 else float(np_random.uniform(low, high))
+        noise = self.config["sensor_noise"].scaled(scale)
+        loop.set_sensor_noise(noise if setup.mismatch is None else setup.mismatch.sensor_noise(noise))
+        setup.configure_model(self.plant)
+        loop.reset(setup.initial_q, setup.initial_qd)
+        setup.place_objects(self.plant)
+        self._faults = FaultInjector(self.plant, setup.faults)
+        self._mismatch_info = {} if setup.mismatch is None else setup.mismatch.info()
+        self._faults.update(loop.time)  # faults with onset 0 act from the first step
+        self._gust_on = False
+        self._wind_applied = False
+        self.episode = setup
+        self._failed = ""
+        self._lookahead = ReferenceSampler(setup.trajectory, self.plant.timestep, self.config["lookahead"])
+        held = self.held
+        held[:] = 0.0
+        # the gimbal angles that point the thrust up at the initial attitude, which is
+        # where the controller's joint-reference filter starts at the first step
+        HELD.view(held, "JOINT_REFERENCE")[:] = setup.initial_q[6:8]
+        HELD.view(held, "BASELINE")[:] = self.params.hover_command
+        HELD.view(held, "APPLIED")[:] = self.params.hover_command
+        HELD.view(held, "WRENCH")[:] = loop.wrench_estimate
+
+    def begin_period(self, action: np.ndarray) -> tuple[int, np.ndarray]:
+        """The plant-side changes of this policy period (faults, wind), made in the MuJoCo model/data
+        before the loop runs; returns the loop's (mode, input) for the validated ``action``."""
+        time = self.loop.time
+        if self._faults.pending:
+            self._faults.update(time)
+        gust_on = self.episode.wind.gust_active(time)
+        if gust_on != self._gust_on or not self._wind_applied:
+            # the force only changes when the gust starts or ends (reset clears it in MjData)
+            self.plant.set_platform_disturbance(self.episode.wind.force(time))
+            self._wind_applied = True
+        self._gust_on = gust_on
+        return self.action_mode.loop_input(action)
+
+    def references(self) -> tuple[np.ndarray, np.ndarray]:
+        """The reference row at the loop's time and at the look-ahead (the trajectory-output order)."""
+        return self.loop.reference_row(), self._lookahead.row(self.loop.time)
+
+    def vehicle_in_contact(self) -> bool:
+        """Whether a vehicle collision geom touches anything now (the ``"collision"`` check)."""
+        data = self.plant.data
+        return bool(data.ncon and self._vehicle_geoms[data.contact.geom[: data.ncon]].any())
+
+    def active_faults(self) -> dict:
+        """``info["faults"]``: the faults acting in the period that just ran, name -> parameters."""
+        faults = self._faults.info()
+        if self._gust_on:  # the gust acted during the period that just ran
+            wind = self.episode.wind
+            faults["gust"] = {"force": float(np.linalg.norm(wind.gust)), "start": wind.gust_start, "end": wind.gust_end}
+        return faults
+
+    def mismatch_info(self) -> dict:
+        """``info["mismatch"]``: the episode's plant (a fresh copy, so that no two infos share it), ``{}`` when off."""
+        return copy.deepcopy(self._mismatch_info) if self._mismatch_info else {}
+
+
+class CoreStep(NamedTuple):
+    """What one :meth:`ODQuadCore.step` returns, arrays over the N worlds (zeros, False and ""
+    for the worlds that did not step)."""
+
+    observations: np.ndarray  # (N, size) float32, the core's own buffer (copy it to keep it)
+    rewards: np.ndarray  # (N,)
+    terminated: np.ndarray  # (N,) bool
+    truncated: np.ndarray  # (N,) bool: the world's own episode length reached (not on a terminating step)
+    infos: dict[str, Any]  # the batched info (ODQuadCore.infos)
+
+
+def blank_infos(n: int) -> dict[str, Any]:
+    """Every info key with room for ``n`` worlds, every Gymnasium mask (``"_" + key``) False."""
+    infos: dict[str, Any] = {}
+    for key, (shape, dtype) in INFO_FIELDS.items():
+        infos[key] = np.full((n, *shape), "" if key == "termination_reason" else None, dtype=object) if dtype is object \
+            else np.zeros((n, *shape), dtype=dtype)
+        infos[f"_{key}"] = np.zeros(n, dtype=bool)
+    terms: dict[str, Any] = {}
+    for name in REWARD_TERMS:
+        terms[name], terms[f"_{name}"] = np.zeros(n), np.zeros(n, dtype=bool)
+    infos["reward_terms"], infos["_reward_terms"] = terms, np.zeros(n, dtype=bool)
+    return infos
+
+
+def copy_info_rows(target: dict[str, Any], source: dict[str, Any], rows: np.ndarray) -> None:
+    """Rows ``rows`` of the batched info ``source`` (values and masks) into ``target``."""
+    for key in INFO_FIELDS:
+        target[key][rows] = source[key][rows]
+        target[f"_{key}"][rows] = source[f"_{key}"][rows]
+    target["_reward_terms"][rows] = source["_reward_terms"][rows]
+    for name in REWARD_TERMS:
+        for key in (name, f"_{name}"):
+            target["reward_terms"][key][rows] = source["reward_terms"][key][rows]
+
+
+def row_info(infos: dict[str, Any], e: int) -> dict[str, Any]:
+    """World e's info as the single env returns it, out of a batched info: (k,) arrays, Python
+    scalars, the objects, and ``reward_terms`` a dict of floats (after ``time``)."""
+    # every batched info is built afresh per step, so row views need no copy
+    info: dict[str, Any] = {}
+    for key, kind in _ROW_KINDS:
+        value = infos[key][e]
+        info[key] = value.item() if kind == "scalar" else value
+        if key == "time":
+            terms = infos["reward_terms"]
+            info["reward_terms"] = {name: float(terms[name][e]) for name in REWARD_TERMS}
+    return info
+
+
+class ODQuadCore:
+    """N worlds of one task (same arguments, each with its own state and generators), batch-first.
+
+    ``name`` is the env named in error messages ("ODQuadEnv", "ODQuadVectorEnv").
+    """
+
+    def __init__(self, num_worlds: int, task: str = "hover", action_mode: str = "residual", trajectory=None,
+                 env_id: str | None = None, name: str = "ODQuadCore", **overrides: Any) -> None:
+        self.name = name
+        self.worlds = [World(task, action_mode, trajectory, env_id, overrides) for _ in range(num_worlds)]
+        self.size = len(self.worlds)
+        first = self.worlds[0]
+        # the same arguments give every world the same configuration
+        self.layout = first.layout
+        self.step_constants = first.step_constants
+        self.policy_rate_hz = first.policy_rate_hz
+        self.control_steps_per_action = first.control_steps_per_action
+        self.max_episode_steps = first.max_episode_steps
+        self.batch = BatchedClosedLoop([world.loop for world in self.worlds])
+        self.held = np.stack([world.held for world in self.worlds])
+        self._bind_rows()
+        self.observations = np.zeros((self.size, self.layout.size), dtype=np.float32)
+        self.episode_steps = np.zeros(self.size, dtype=np.int64)  # policy steps of each world's episode
+
+    def _bind_rows(self) -> None:
+        for row, world in zip(self.held, self.worlds):
+            world.held = row  # each world's observation and info read its row
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind_rows()  # a pickled view comes back as a copy
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, rows, generators) -> dict[str, Any]:
+        """A new episode in each world e of ``rows``, drawn from ``generators[e]``; returns the
+        batched info (only ``rows`` reported) and leaves the first observations in ``observations``."""
+        errors = np.zeros((self.size, ERRORS.size))
+        raw = np.empty(self.layout.size)
+        rows = np.asarray(rows, dtype=np.int64)
+        for e in rows:
+            world = self.worlds[e]
+            world.reset(generators[e])
+            self.episode_steps[e] = 0
+            reference, ahead = world.references()
+            step_kernel.write_observation(world.loop.state, world.held, reference, ahead, self.step_constants, raw,
+                                          self.observations[e])
+            step_kernel.true_errors(world.data.qpos, world.data.qvel, world.held, reference, errors[e])
+        return self.infos(rows, errors, np.zeros((self.size, len(REWARD_TERMS))), np.zeros(self.size, np.int64))
+
+    # ------------------------------------------------------------------- step
+    def step(self, actions: np.ndarray, active: np.ndarray) -> CoreStep:
+        """One policy step of every world e with ``active[e]``, with the validated ``actions[e]``.
+
+        A trajectory callable that raises during the period or the look-ahead ends the
+        episode of every active world (the error propagates; a ``ValueError`` gets the time
+        and the hint).
+        """
+        n = self.size
+        rows = np.flatnonzero(active)
+        modes = np.zeros(n, dtype=np.int64)
+        inputs = np.zeros((n, ACTION_SIZE))
+        for e in rows:
+            modes[e], inputs[e] = self.worlds[e].begin_period(actions[e])
+        references = np.zeros((n, kernels.REFERENCE_WIDTH))
+        ahead = np.zeros((n, kernels.REFERENCE_WIDTH))
+        collision = np.zeros(n, dtype=bool)
+        try:
+            period = self.batch.run(self.control_steps_per_action, modes, inputs, active)
+            for e in rows:
+                world = self.worlds[e]
+                if period.failed[e]:
+                    world.mark_failed(f"plant instability: {period.warnings[e]}")
+                references[e], ahead[e] = world.references()
+                collision[e] = world.vehicle_in_contact()
+        except BaseException as error:
+            # A trajectory callable returned a bad value (ValueError) or raised anything
+            # else (its own bug, KeyboardInterrupt) during the period or the look-ahead:
+            # time has advanced but the step is not counted, so the episode stops here,
+            # consistently (the env refuses to step until reset). The error propagates
+            # unchanged in kind; a ValueError gets the time and the hint.
+            for e in rows:
+                self.worlds[e].mark_failed(f"bad trajectory output ({type(error).__name__}: {error})")
+            if isinstance(error, ValueError):
+                time = self.worlds[rows[0]].loop.time
+                raise ValueError(f"{self.name}.step at t={time:.3f} s: {error}; call reset()") from error
+            raise
+        terms = np.zeros((n, len(REWARD_TERMS)))
+        errors = np.zeros((n, ERRORS.size))
+        codes = np.zeros(n, dtype=np.int64)
+        if n == 1:  # MuJoCo's own arrays, without a copy
+            qpos, qvel = self.worlds[0].data.qpos[None], self.worlds[0].data.qvel[None]
+        else:
+            qpos = np.stack([world.data.qpos for world in self.worlds])
+            qvel = np.stack([world.data.qvel for world in self.worlds])
+        step_kernel.finish_steps(
+            qpos, qvel, self.batch.state, self.held, period.steps, period.failed, active, references, ahead, actions,
+            collision, self.step_constants, self.observations, terms, errors, codes,
+        )  # fmt: skip
+        rewards = np.zeros(n)
+        for i in range(len(REWARD_TERMS)):  # reward == sum(reward_terms.values()): term by term, in order
+            rewards += terms[:, i]
+        rewards[~active] = 0.0
+        terminated = active & (codes != step_kernel.REASON_NONE)
+        self.episode_steps += active
+        truncated = active & ~terminated & (self.episode_steps >= self.max_episode_steps)
+        return CoreStep(self.observations, rewards, terminated, truncated, self.infos(rows, errors, terms, codes))
+
+    # ------------------------------------------------------------------- info
+    def infos(self, rows: np.ndarray, errors: np.ndarray, terms: np.ndarray, codes: np.ndarray) -> dict[str, Any]:
+        """The one info builder: the batched info of the worlds ``rows`` (their masks True) from
+        their true errors (:data:`~odquad_gym.envs.step_kernel.ERRORS` rows), reward terms
+        (:data:`REWARD_TERMS` order), termination codes and held values. Each key of the
+        single env's info is an array with the world axis first (``"pos_error"`` (N, 3)),
+        ``reward_terms`` a dict of (N,) arrays, ``termination_reason``, ``faults`` and
+        ``mismatch`` object arrays."""
+        n = self.size
+        reported = np.zeros(n, dtype=bool)
+        reported[rows] = True
+        state, held = self.batch.state, self.held
+        # the rows of errors, terms and codes of the other worlds are zeros; the state's and
+        # the held values are masked
+        infos: dict[str, Any] = {
+            "pos_error": ERRORS.view(errors, "POSITION").copy(),
+            "att_error": ERRORS.view(errors, "ATTITUDE").copy(),
+            "joint_error": ERRORS.view(errors, "JOINT").copy(),
+            "wrench_true": np.zeros((n, 6)),
+            "wrench_estimate": kernels.STATE.view(state, "WRENCH").copy(),
+            "baseline_action": HELD.view(held, "BASELINE").copy(),
+            "applied_action": HELD.view(held, "APPLIED").copy(),
+            "baseline_saturation": HELD.view(held, "SATURATION").copy(),
+            "time": state[:, kernels.S.TIME].copy(),
+            "termination_reason": REASON_NAMES[codes],
+            "grasped": np.zeros(n, dtype=bool),
+            "faults": np.full(n, None, dtype=object),
+            "mismatch": np.full(n, None, dtype=object),
+        }
+        if len(rows) < n:
+            for key in ("wrench_estimate", "baseline_action", "applied_action", "baseline_saturation", "time"):
+                infos[key][~reported] = 0.0
+        for e in rows:
+            world = self.worlds[e]
+            infos["grasped"][e] = grasped = world.plant.grasped
+            if grasped:  # one mj_forward, only where the weld holds the object
+                infos["wrench_true"][e] = world.plant.contact_wrench()
+            infos["faults"][e] = world.active_faults()
+            infos["mismatch"][e] = world.mismatch_info()
+        for key in INFO_FIELDS:
+            infos[f"_{key}"] = reported.copy()
+        reward_terms: dict[str, np.ndarray] = {}
+        for i, name in enumerate(REWARD_TERMS):
+            reward_terms[name], reward_terms[f"_{name}"] = terms[:, i].copy(), reported.copy()
+        infos["reward_terms"], infos["_reward_terms"] = reward_terms, reported
+        return infos
