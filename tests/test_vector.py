@@ -145,6 +145,68 @@ def test_the_step_kernel_is_the_readable_observation_reward_and_termination():
             break
 
 
+# every termination reason (reward.TERMINATION_REASONS) forced, from the config where one can be:
+# (config overrides, full-mode action, what is done to each env's MjData after the reset)
+FALL = np.array([-1.0, -1.0, -1.0, -1.0, 0.0, 0.0])  # no thrust: the vehicle drops to the ground
+HOLD = np.array([2.0 * 3.0 / 12.0 - 1.0] * 4 + [0.0, 0.0])  # about the hover thrust
+MJ_MAXVAL = 1e10  # MuJoCo's bound on a state value; above it mj_step warns (mjWARN_BADQVEL)
+FORCED = {
+    "crash": ({"min_height": 5.0}, HOLD, None),  # the platform starts below the "ground" at 5 m
+    "position_error": ({"max_position_error": 1e-4}, HOLD, None),  # the initial offset is up to 5 cm
+    "attitude_error": ({"max_attitude_error_deg": 1e-3}, HOLD, None),  # ... and up to 3 deg
+    "collision": ({"min_height": -10.0, "max_position_error": 100.0, "max_attitude_error_deg": 180.0}, FALL, None),
+    "plant_instability": ({}, HOLD, "unbounded velocity"),
+    "non_finite_state": ({}, HOLD, "non-finite state"),
+}
+
+
+@pytest.mark.parametrize("reason", sorted(FORCED))
+def test_every_termination_reason_is_the_same_in_both_envs(reason, monkeypatch):
+    """Each reason ends the single env and the vector env's worlds at the same step, with the same
+    reason, reward and observation (2 worlds: the batch's compiled period, and the single env's own)."""
+    from odquad_gym.envs.reward import TERMINATION_REASONS
+    from odquad_gym.fast.batch import BatchedClosedLoop
+
+    assert set(FORCED) == set(TERMINATION_REASONS)
+    overrides, action, damage = FORCED[reason]
+    env_id, worlds = "ODQuad-Hover-Full-v0", 2
+    if damage == "non-finite state":
+        # MuJoCo catches every non-finite value it meets (a warning: plant_instability), so a
+        # state that diverges unnoticed is made by hand, after the period, in both envs alike
+        run = BatchedClosedLoop.run
+
+        def diverging(self, n_steps, modes, policy_inputs, active):
+            period = run(self, n_steps, modes, policy_inputs, active)
+            for e in np.flatnonzero(active):
+                self.loops[e].plant.data.qvel[0] = np.nan
+            return period
+
+        monkeypatch.setattr(BatchedClosedLoop, "run", diverging)
+    vector = gym.make_vec(env_id, num_envs=worlds, action_mode="full", **overrides)
+    singles = [gym.make(env_id, action_mode="full", **overrides) for _ in range(worlds)]
+    vector.reset(seed=3)
+    for e, env in enumerate(singles):
+        env.reset(seed=3 + e)
+    if damage == "unbounded velocity":
+        for data in [*vector.unwrapped.datas, *(env.unwrapped.data for env in singles)]:
+            data.qvel[0] = 10.0 * MJ_MAXVAL
+    endings = {}
+    for step in range(1, 400):  # the fall takes about 0.45 s, 225 steps at 500 Hz
+        observations, rewards, terminated, truncated, infos = vector.step(np.stack([action] * worlds))
+        for e, env in enumerate(singles):
+            if e in endings:
+                continue
+            observation, reward, single_terminated, single_truncated, info = env.step(action)
+            assert np.array_equal(observations[e], observation), (step, e)
+            assert rewards[e] == reward and (terminated[e], truncated[e]) == (single_terminated, single_truncated)
+            assert infos["termination_reason"][e] == info["termination_reason"]
+            if single_terminated:
+                endings[e] = (step, info["termination_reason"])
+        if len(endings) == worlds:
+            break
+    assert [endings[e][1] for e in range(worlds)] == [reason] * worlds, endings
+
+
 def test_gymnasium_vector_conventions():
     vector = gym.make_vec("ODQuad-Hover-v0", num_envs=4)
     assert isinstance(vector, ODQuadVectorEnv)  # the registry's vector_entry_point is the default
