@@ -177,3 +177,15 @@ def test_the_cycle_finder_sees_a_cycle_and_relative_imports(tmp_path):
     module.write_text("from . import ppo\nfrom .config import load_config\ndef later():\n    from .ppo import build_ppo\n")
     known = {"agents.ppo", "agents.config"}
     assert imported_modules(module, known, importer="agents.probe") == known
+
+
+def test_the_kernels_read_no_vehicle_file_at_import():
+    """Offsets come from the field lists (``fast/layout.py``), never from the vehicle's parameters."""
+    import os
+    import subprocess
+    import sys
+
+    code = ("import odquad_gym.params as p; p.ODQuadParams.from_yaml = None; "  # a call would raise TypeError
+            "import odquad_gym.envs.step_kernel, odquad_gym.fast.loop_kernels, odquad_gym.fast.model_kernels")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, env=env)

@@ -77,25 +77,32 @@ class ObservationLayout:
         return "\n".join(rows)
 
 
+# the v0 blocks in order: (name, size, scale, unit, meaning); JOINT_LIMIT stands for the
+# vehicle's gimbal limit (the scale of the angle blocks), known once the parameters are
+JOINT_LIMIT = "joint_limit"
+V0_BLOCKS = (
+    ("pos_error", 3, 0.2, "m", "R0^T (p_d - p): position error, platform frame"),
+    ("vel_error", 3, 0.5, "m/s", "R0^T (v_d - v): velocity error, platform frame"),
+    ("att_error", 3, 0.2, "rad", "wrap(phi_d - phi): roll/pitch/yaw error"),
+    ("rate_error", 3, 1.0, "rad/s", "phid_d - phid: Euler-rate error"),
+    ("roll_pitch", 2, 0.5, "rad", "measured roll, pitch (gravity direction)"),
+    ("joint_angles", 2, JOINT_LIMIT, "rad", "measured gimbal angles alpha, beta"),
+    ("joint_rates", 2, 2.0, "rad/s", "measured (filtered) gimbal rates"),
+    ("joint_reference", 2, JOINT_LIMIT, "rad", "controller's filtered joint reference"),
+    ("lookahead_pos", 3, 0.3, "m", "R0^T (p_d(t + lookahead) - p_d(t)), platform frame"),
+    ("lookahead_att", 3, 0.2, "rad", "wrap(phi_d(t + lookahead) - phi_d(t))"),
+    ("wrench_force", 3, 10.0, "N", "R0^T f_hat: observer's contact force, platform frame"),
+    ("wrench_moment", 3, 1.0, "N m", "R0^T mu_hat: observer's contact moment, platform frame"),
+    ("baseline_command", 6, 1.0, "", "baseline command mapped to [-1, 1] over the actuator range"),
+    ("previous_action", 6, 1.0, "", "last (clipped) action, zeros after reset"),
+)
+V0_SIZE = sum(size for _, size, *_ in V0_BLOCKS)
+
+
 def default_layout(params: ODQuadParams, clip: float = 10.0) -> ObservationLayout:
-    """The v0 layout (44 values)."""
-    limit = params.joint_limit
-    blocks = [
-        ObservationBlock("pos_error", 3, 0.2, "m", "R0^T (p_d - p): position error, platform frame"),
-        ObservationBlock("vel_error", 3, 0.5, "m/s", "R0^T (v_d - v): velocity error, platform frame"),
-        ObservationBlock("att_error", 3, 0.2, "rad", "wrap(phi_d - phi): roll/pitch/yaw error"),
-        ObservationBlock("rate_error", 3, 1.0, "rad/s", "phid_d - phid: Euler-rate error"),
-        ObservationBlock("roll_pitch", 2, 0.5, "rad", "measured roll, pitch (gravity direction)"),
-        ObservationBlock("joint_angles", 2, limit, "rad", "measured gimbal angles alpha, beta"),
-        ObservationBlock("joint_rates", 2, 2.0, "rad/s", "measured (filtered) gimbal rates"),
-        ObservationBlock("joint_reference", 2, limit, "rad", "controller's filtered joint reference"),
-        ObservationBlock("lookahead_pos", 3, 0.3, "m", "R0^T (p_d(t + lookahead) - p_d(t)), platform frame"),
-        ObservationBlock("lookahead_att", 3, 0.2, "rad", "wrap(phi_d(t + lookahead) - phi_d(t))"),
-        ObservationBlock("wrench_force", 3, 10.0, "N", "R0^T f_hat: observer's contact force, platform frame"),
-        ObservationBlock("wrench_moment", 3, 1.0, "N m", "R0^T mu_hat: observer's contact moment, platform frame"),
-        ObservationBlock("baseline_command", 6, 1.0, "", "baseline command mapped to [-1, 1] over the actuator range"),
-        ObservationBlock("previous_action", 6, 1.0, "", "last (clipped) action, zeros after reset"),
-    ]
+    """The v0 layout (44 values, :data:`V0_BLOCKS`)."""
+    blocks = [ObservationBlock(name, size, params.joint_limit if scale == JOINT_LIMIT else scale, unit, meaning)
+              for name, size, scale, unit, meaning in V0_BLOCKS]
     return ObservationLayout(blocks, clip)
 
 

@@ -19,10 +19,10 @@ from math import exp, isfinite, isnan, sqrt
 import numpy as np
 from numba import njit
 
-from odquad_gym.envs.observation import default_layout
+from odquad_gym.envs.observation import V0_BLOCKS, V0_SIZE
 from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
 from odquad_gym.fast.layout import Field, Layout
-from odquad_gym.fast.loop_kernels import S, platform_rotation, true_attitude, wrap
+from odquad_gym.fast.loop_kernels import R, S, platform_rotation, true_attitude, wrap
 from odquad_gym.params import ODQuadParams
 
 HELD = Layout("held", [
@@ -37,7 +37,7 @@ H = HELD.at
 
 # the env's configuration the kernel reads; filled by step_constants()
 STEP_CONSTANTS = Layout("step constants", [
-    Field("OBSERVATION_SCALE", default_layout(ODQuadParams.default()).size, "each observation value's scale"),
+    Field("OBSERVATION_SCALE", V0_SIZE, "each observation value's scale"),
     Field("OBSERVATION_CLIP"),
     Field("POSITION_WEIGHT"), Field("POSITION_SCALE", doc="m"),
     Field("ATTITUDE_WEIGHT"), Field("ATTITUDE_SCALE", doc="rad"),
@@ -51,7 +51,7 @@ STEP_CONSTANTS = Layout("step constants", [
 C = STEP_CONSTANTS.at
 
 # observation block offsets of the v0 layout (the kernel writes the blocks by name)
-O = Layout("observation", [Field(b.name.upper(), b.size) for b in default_layout(ODQuadParams.default()).blocks]).at
+O = Layout("observation", [Field(name.upper(), size) for name, size, *_ in V0_BLOCKS]).at
 
 # errors row: position (3), attitude (3), joint (2), height, finite
 ERRORS = Layout("errors", [Field("POSITION", 3), Field("ATTITUDE", 3), Field("JOINT", 2), Field("HEIGHT"),
@@ -107,8 +107,8 @@ def true_errors(qpos, qvel, held, reference, errors):
     for i in range(qvel.shape[0]):
         finite = finite and isfinite(qvel[i])
     for i in range(3):
-        errors[E.POSITION + i] = reference[i] - qpos[i]
-        errors[E.ATTITUDE + i] = wrap(reference[9 + i] - rpy[i])
+        errors[E.POSITION + i] = reference[R.POSITION + i] - qpos[i]
+        errors[E.ATTITUDE + i] = wrap(reference[R.ATTITUDE + i] - rpy[i])
     for i in range(2):
         errors[E.JOINT + i] = held[H.JOINT_REFERENCE + i] - qpos[7 + i]
     errors[E.HEIGHT] = qpos[2]
@@ -190,18 +190,22 @@ def write_observation(state, held, reference, ahead, k, raw, observation):
     q = state[S.Q : S.Q + 8]
     qd = state[S.QD : S.QD + 8]
     r0, _ = platform_rotation(q)
-    _to_platform(r0, reference[0] - q[0], reference[1] - q[1], reference[2] - q[2], raw, O.POS_ERROR)
-    _to_platform(r0, reference[3] - qd[0], reference[4] - qd[1], reference[5] - qd[2], raw, O.VEL_ERROR)
+    _to_platform(r0, reference[R.POSITION] - q[0], reference[R.POSITION + 1] - q[1], reference[R.POSITION + 2] - q[2],
+                 raw, O.POS_ERROR)
+    _to_platform(r0, reference[R.VELOCITY] - qd[0], reference[R.VELOCITY + 1] - qd[1], reference[R.VELOCITY + 2] - qd[2],
+                 raw, O.VEL_ERROR)
     for i in range(3):
-        raw[O.ATT_ERROR + i] = wrap(reference[9 + i] - q[3 + i])
-        raw[O.RATE_ERROR + i] = reference[12 + i] - qd[3 + i]
-        raw[O.LOOKAHEAD_ATT + i] = wrap(ahead[9 + i] - reference[9 + i])
+        raw[O.ATT_ERROR + i] = wrap(reference[R.ATTITUDE + i] - q[3 + i])
+        raw[O.RATE_ERROR + i] = reference[R.ATTITUDE_RATE + i] - qd[3 + i]
+        raw[O.LOOKAHEAD_ATT + i] = wrap(ahead[R.ATTITUDE + i] - reference[R.ATTITUDE + i])
     for i in range(2):
         raw[O.ROLL_PITCH + i] = q[3 + i]
         raw[O.JOINT_ANGLES + i] = q[6 + i]
         raw[O.JOINT_RATES + i] = qd[6 + i]
         raw[O.JOINT_REFERENCE + i] = held[H.JOINT_REFERENCE + i]
-    _to_platform(r0, ahead[0] - reference[0], ahead[1] - reference[1], ahead[2] - reference[2], raw, O.LOOKAHEAD_POS)
+    p = R.POSITION
+    _to_platform(r0, ahead[p] - reference[p], ahead[p + 1] - reference[p + 1], ahead[p + 2] - reference[p + 2], raw,
+                 O.LOOKAHEAD_POS)
     _to_platform(r0, held[H.WRENCH], held[H.WRENCH + 1], held[H.WRENCH + 2], raw, O.WRENCH_FORCE)
     _to_platform(r0, held[H.WRENCH + 3], held[H.WRENCH + 4], held[H.WRENCH + 5], raw, O.WRENCH_MOMENT)
     for i in range(6):

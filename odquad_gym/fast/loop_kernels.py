@@ -155,20 +155,30 @@ class LoopParts(NamedTuple):
 
 
 # ----------------------------------------------------------- scratch rows
-B_MASS = 0  # 8 rows
-B_CORIOLIS = B_MASS + 8  # 8 rows
-B_JACOBIAN = B_CORIOLIS + 8  # 6 rows (6 x 8)
-B_NORMAL = B_JACOBIAN + 6  # 6 rows, first 6 columns: J_C J_C^T
-B_GRAVITY = B_NORMAL + 6
-B_VECTOR = B_GRAVITY + 1  # spare vectors, one per row
-SCRATCH_ROWS = B_VECTOR + 12
+SCRATCH = Layout("scratch rows", [
+    Field("MASS", N_COORDS, "M(q), 8 x 8"),
+    Field("CORIOLIS", N_COORDS, "C(q, qd), 8 x 8"),
+    Field("JACOBIAN", 6, "contact Jacobian J_C, 6 x 8"),
+    Field("NORMAL", 6, "J_C J_C^T in the first 6 columns"),
+    Field("GRAVITY", 1, "g(q)"),
+    Field("VECTOR", 12, "spare vectors, one per row"),
+])
+B_MASS, B_CORIOLIS, B_JACOBIAN, B_NORMAL, B_GRAVITY, B_VECTOR = SCRATCH.at
+SCRATCH_ROWS = SCRATCH.size
 SCRATCH_WIDTH = N_COORDS
 
 # noise row: 14 standard normals in the order SensorModel.measure draws them, then the
 # sensor model's FAULT_DRAWS uniforms (dropout, outlier, outlier axis, outlier sign)
 NORMAL_DRAWS = 14
 NOISE_WIDTH = NORMAL_DRAWS + 4
-REFERENCE_WIDTH = 18  # the trajectory-output order: p_d, v_d, a_d, phi_d, phid_d, phidd_d
+# a reference row: the trajectory-output order (odquad_gym.trajectories.Reference)
+REFERENCE = Layout("reference", [
+    Field("POSITION", 3, "p_d, m"), Field("VELOCITY", 3, "v_d, m/s"), Field("ACCELERATION", 3, "a_d, m/s^2"),
+    Field("ATTITUDE", 3, "phi_d, rad"), Field("ATTITUDE_RATE", 3, "phid_d, rad/s"),
+    Field("ATTITUDE_ACCELERATION", 3, "phidd_d, rad/s^2"),
+])
+R = REFERENCE.at
+REFERENCE_WIDTH = REFERENCE.size
 
 # the loop's kernel buffers, one tuple: (params, constants, state, work, scratch, indices);
 # indices (int64) holds the actuator ids of [rotor 1-4, servo alpha, beta] in MuJoCo's ctrl,
@@ -401,12 +411,12 @@ def control(reference, policy_input, mode, buffers, ctrl):
     error_rate = scratch[B_VECTOR + 2]
     gamma = scratch[B_VECTOR + 3]
     for i in range(3):
-        error[i] = reference[i] - q[i]
-        error[3 + i] = wrap(reference[9 + i] - q[3 + i])
-        error_rate[i] = reference[3 + i] - qd[i]
-        error_rate[3 + i] = reference[12 + i] - qd[3 + i]
-        gamma[i] = reference[6 + i]
-        gamma[3 + i] = reference[15 + i]
+        error[i] = reference[R.POSITION + i] - q[i]
+        error[3 + i] = wrap(reference[R.ATTITUDE + i] - q[3 + i])
+        error_rate[i] = reference[R.VELOCITY + i] - qd[i]
+        error_rate[3 + i] = reference[R.ATTITUDE_RATE + i] - qd[3 + i]
+        gamma[i] = reference[R.ACCELERATION + i]
+        gamma[3 + i] = reference[R.ATTITUDE_ACCELERATION + i]
     for i in range(6):
         state[S.INTEGRAL + i] += error[i] * dt
     pid = scratch[B_VECTOR + 4]

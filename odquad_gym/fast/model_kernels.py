@@ -27,6 +27,7 @@ from math import cos, sin
 import numpy as np
 from numba import njit
 
+from odquad_gym.fast.layout import Field, Layout
 from odquad_gym.params import ODQuadParams
 
 N_COORDS = 8
@@ -43,30 +44,37 @@ _FIRST_BODY = (0, 0, 0, 1, 2)
 _CHAIN_RANK = (2, 1, 0, 3, 4)
 
 # ------------------------------------------------------------ packed parameters
-# Layout of the flat parameter vector; offsets are module constants so Numba folds them.
-P_MASS = 0
-P_COM = P_MASS + N_BODIES
-P_INERTIA = P_COM + 3 * N_BODIES
-P_ARM = P_INERTIA + 9 * N_BODIES
-P_DRAG = P_ARM + 1
-P_GRAVITY = P_DRAG + 1
-P_CONTACT = P_GRAVITY + 1
-N_PARAMS = P_CONTACT + 3
+# Layout of the flat parameter vector (pack_params fills it); the offsets are module
+# constants, taken from the field list, so Numba folds them.
+PARAMS = Layout("packed parameters", [
+    Field("MASS", N_BODIES, "kg, each body's (ODQuadParams.mass)"),
+    Field("COM", 3 * N_BODIES, "m, each body's centre of mass (ODQuadParams.com, row-major)"),
+    Field("INERTIA", 9 * N_BODIES, "kg m^2, each body's inertia (ODQuadParams.inertia, row-major)"),
+    Field("ARM", doc="m, rotor distance from O2"),
+    Field("DRAG", doc="m, c = gamma_d / gamma_t"),
+    Field("GRAVITY", doc="m/s^2"),
+    Field("CONTACT", 3, "m, contact point in the platform frame (ODQuadParams.contact_offset)"),
+])
+P_MASS, P_COM, P_INERTIA, P_ARM, P_DRAG, P_GRAVITY, P_CONTACT = PARAMS.at
+N_PARAMS = PARAMS.size
 
 # ------------------------------------------------------------------ work layout
 # One 2-D scratch array, WORK_WIDTH wide, cut into row blocks inside the kernels. Row
 # slices are free views; reshaping a flat buffer instead costs a runtime call per view,
 # which measured as a quarter of a fused evaluation. 3-vectors use the first 3 columns.
 WORK_WIDTH = N_COORDS
-_W_ROT = 0  # 3 rows per body: R0, R1, R2
-_W_AXES = _W_ROT + 3 * N_BODIES  # row r: world axis a_j of q[FIRST_ROT + r]
-_W_H = _W_AXES + N_ROT  # row b: composite first moment h_b
-_W_THETA = _W_H + N_BODIES  # 3 rows per body: composite inertia about O, Theta_b
-_W_THETA_AXES = _W_THETA + 3 * N_BODIES  # row N_ROT b + r: Theta_b a_j
-_W_DM = _W_THETA_AXES + N_BODIES * N_ROT  # 8 rows per rotational k: dM/dq_k
-_W_DM_QD = _W_DM + N_ROT * N_COORDS  # row k: (dM/dq_k) qd
-_W_C = _W_DM_QD + N_ROT  # 8 rows: C scratch for bias_forces_into
-WORK_ROWS = _W_C + N_COORDS
+WORK = Layout("work rows", [
+    Field("ROT", 3 * N_BODIES, "3 rows per body: R0, R1, R2"),
+    Field("AXES", N_ROT, "row r: world axis a_j of q[FIRST_ROT + r]"),
+    Field("H", N_BODIES, "row b: composite first moment h_b"),
+    Field("THETA", 3 * N_BODIES, "3 rows per body: composite inertia about O, Theta_b"),
+    Field("THETA_AXES", N_BODIES * N_ROT, "row N_ROT b + r: Theta_b a_j"),
+    Field("DM", N_ROT * N_COORDS, "8 rows per rotational k: dM/dq_k"),
+    Field("DM_QD", N_ROT, "row k: (dM/dq_k) qd"),
+    Field("C", N_COORDS, "8 rows: C scratch for bias_forces_into"),
+])
+_W_ROT, _W_AXES, _W_H, _W_THETA, _W_THETA_AXES, _W_DM, _W_DM_QD, _W_C = WORK.at
+WORK_ROWS = WORK.size
 
 
 def pack_params(params: ODQuadParams) -> np.ndarray:
