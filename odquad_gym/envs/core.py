@@ -355,6 +355,7 @@ class ODQuadCore:
         terms = np.zeros((n, len(REWARD_TERMS)))
         errors = np.zeros((n, ERRORS.size))
         codes = np.zeros(n, dtype=np.int64)
+        rewards = np.zeros(n)  # 0 for the worlds that did not step
         if n == 1:  # MuJoCo's own arrays, without a copy
             qpos, qvel = self.worlds[0].data.qpos[None], self.worlds[0].data.qvel[None]
         else:
@@ -362,12 +363,8 @@ class ODQuadCore:
             qvel = np.stack([world.data.qvel for world in self.worlds])
         step_kernel.finish_steps(
             qpos, qvel, self.batch.state, self.held, period.steps, period.failed, active, references, ahead, actions,
-            collision, self.step_constants, self.observations, terms, errors, codes,
+            collision, self.step_constants, self.observations, terms, errors, codes, rewards,
         )  # fmt: skip
-        rewards = np.zeros(n)
-        for i in range(len(REWARD_TERMS)):  # reward == sum(reward_terms.values()): term by term, in order
-            rewards += terms[:, i]
-        rewards[~active] = 0.0
         terminated = active & (codes != step_kernel.REASON_NONE)
         self.episode_steps += active
         truncated = active & ~terminated & (self.episode_steps >= self.max_episode_steps)
@@ -412,10 +409,13 @@ class ODQuadCore:
                 infos["wrench_true"][e] = world.plant.contact_wrench()
             infos["faults"][e] = world.active_faults()
             infos["mismatch"][e] = world.mismatch_info()
-        for key in INFO_FIELDS:
-            infos[f"_{key}"] = reported.copy()
+        # Gymnasium's masks, each its own array (rows of one), as each term's values
+        masks = np.repeat(reported[None], len(INFO_FIELDS) + len(REWARD_TERMS), axis=0)
+        for i, key in enumerate(INFO_FIELDS):
+            infos[f"_{key}"] = masks[i]
+        columns = terms.T.copy()
         reward_terms: dict[str, np.ndarray] = {}
         for i, name in enumerate(REWARD_TERMS):
-            reward_terms[name], reward_terms[f"_{name}"] = terms[:, i].copy(), reported.copy()
+            reward_terms[name], reward_terms[f"_{name}"] = columns[i], masks[len(INFO_FIELDS) + i]
         infos["reward_terms"], infos["_reward_terms"] = reward_terms, reported
         return infos

@@ -226,10 +226,10 @@ def write_observation(state, held, reference, ahead, k, raw, observation):
 # env, N = 1, must not leave pool threads spinning beside SB3's worker processes)
 @njit(cache=True, fastmath=False)
 def finish_steps(qpos, qvel, state, held, steps, failed, ran, references, ahead, actions, collision, constants,
-                 observations, terms, errors, codes):
+                 observations, terms, errors, codes, rewards):
     """The end of one policy step of every env e with ``ran[e]`` (``qpos``/``qvel``: MuJoCo's, stacked): writes ``observations[e]``
-    (float32), ``terms[e]`` (:data:`REWARD_TERMS` order), ``errors[e]`` (:data:`ERRORS`) and
-    ``codes[e]`` (0, or 1 + the index in :data:`TERMINATION_REASONS`); updates ``held[e]``."""
+    (float32), ``terms[e]`` (:data:`REWARD_TERMS` order), ``errors[e]`` (:data:`ERRORS`),
+    ``codes[e]`` (0, or 1 + the index in :data:`TERMINATION_REASONS`) and ``rewards[e]``; updates ``held[e]``."""
     for e in range(state.shape[0]):
         if not ran[e]:
             continue
@@ -238,6 +238,11 @@ def finish_steps(qpos, qvel, state, held, steps, failed, ran, references, ahead,
             qpos[e], qvel[e], state[e], held[e], steps[e], failed[e], references[e], ahead[e], actions[e], collision[e],
             constants, raw, observations[e], terms[e], errors[e],
         )
+        # reward == sum(info["reward_terms"].values()) bit for bit: Python's sum, from 0, term by term in order
+        reward = 0.0
+        for i in range(terms.shape[1]):
+            reward += terms[e, i]
+        rewards[e] = reward
 
 
 assert len(REWARD_TERMS) == 7 and TERMINATION_REASONS[:2] == ("plant_instability", "non_finite_state")
