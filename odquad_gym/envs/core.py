@@ -217,8 +217,8 @@ class World:
 
 
 class CoreStep(NamedTuple):
-    """What one :meth:`ODQuadCore.step` returns, arrays over the N worlds (zeros, False and ""
-    for the worlds that did not step)."""
+    """What one :meth:`ODQuadCore.step` returns, arrays over the N worlds (a world that did not
+    step keeps its last observation, reward 0, both flags False, every info mask False)."""
 
     observations: np.ndarray  # (N, size) float32, the core's own buffer (copy it to keep it)
     rewards: np.ndarray  # (N,)
