@@ -27,6 +27,7 @@ from math import cos, sin
 import numpy as np
 from numba import njit
 
+from odquad_gym.fast.layout import Field, Layout
 from odquad_gym.params import ODQuadParams
 
 N_COORDS = 8
@@ -43,30 +44,37 @@ _FIRST_BODY = (0, 0, 0, 1, 2)
 _CHAIN_RANK = (2, 1, 0, 3, 4)
 
 # ------------------------------------------------------------ packed parameters
-# Layout of the flat parameter vector; offsets are module constants so Numba folds them.
-P_MASS = 0
-P_COM = P_MASS + N_BODIES
-P_INERTIA = P_COM + 3 * N_BODIES
-P_ARM = P_INERTIA + 9 * N_BODIES
-P_DRAG = P_ARM + 1
-P_GRAVITY = P_DRAG + 1
-P_CONTACT = P_GRAVITY + 1
-N_PARAMS = P_CONTACT + 3
+# Layout of the flat parameter vector (pack_params fills it); the offsets are module
+# constants, taken from the field list, so Numba folds them.
+PARAMS = Layout("packed parameters", [
+    Field("MASS", N_BODIES, "kg, each body's (ODQuadParams.mass)"),
+    Field("COM", 3 * N_BODIES, "m, each body's centre of mass (ODQuadParams.com, row-major)"),
+    Field("INERTIA", 9 * N_BODIES, "kg m^2, each body's inertia (ODQuadParams.inertia, row-major)"),
+    Field("ARM", doc="m, rotor distance from O2"),
+    Field("DRAG", doc="m, c = gamma_d / gamma_t"),
+    Field("GRAVITY", doc="m/s^2"),
+    Field("CONTACT", 3, "m, contact point in the platform frame (ODQuadParams.contact_offset)"),
+])
+P_MASS, P_COM, P_INERTIA, P_ARM, P_DRAG, P_GRAVITY, P_CONTACT = PARAMS.at
+N_PARAMS = PARAMS.size
 
 # ------------------------------------------------------------------ work layout
 # One 2-D scratch array, WORK_WIDTH wide, cut into row blocks inside the kernels. Row
 # slices are free views; reshaping a flat buffer instead costs a runtime call per view,
 # which measured as a quarter of a fused evaluation. 3-vectors use the first 3 columns.
 WORK_WIDTH = N_COORDS
-_W_ROT = 0  # 3 rows per body: R0, R1, R2
-_W_AXES = _W_ROT + 3 * N_BODIES  # row r: world axis a_j of q[FIRST_ROT + r]
-_W_H = _W_AXES + N_ROT  # row b: composite first moment h_b
-_W_THETA = _W_H + N_BODIES  # 3 rows per body: composite inertia about O, Theta_b
-_W_THETA_AXES = _W_THETA + 3 * N_BODIES  # row N_ROT b + r: Theta_b a_j
-_W_DM = _W_THETA_AXES + N_BODIES * N_ROT  # 8 rows per rotational k: dM/dq_k
-_W_DM_QD = _W_DM + N_ROT * N_COORDS  # row k: (dM/dq_k) qd
-_W_C = _W_DM_QD + N_ROT  # 8 rows: C scratch for bias_forces_into
-WORK_ROWS = _W_C + N_COORDS
+WORK = Layout("work rows", [
+    Field("ROT", 3 * N_BODIES, "3 rows per body: R0, R1, R2"),
+    Field("AXES", N_ROT, "row r: world axis a_j of q[FIRST_ROT + r]"),
+    Field("H", N_BODIES, "row b: composite first moment h_b"),
+    Field("THETA", 3 * N_BODIES, "3 rows per body: composite inertia about O, Theta_b"),
+    Field("THETA_AXES", N_BODIES * N_ROT, "row N_ROT b + r: Theta_b a_j"),
+    Field("DM", N_ROT * N_COORDS, "8 rows per rotational k: dM/dq_k"),
+    Field("DM_QD", N_ROT, "row k: (dM/dq_k) qd"),
+    Field("C", N_COORDS, "8 rows: C scratch for bias_forces_into"),
+])
+_W_ROT, _W_AXES, _W_H, _W_THETA, _W_THETA_AXES, _W_DM, _W_DM_QD, _W_C = WORK.at
+WORK_ROWS = WORK.size
 
 
 def pack_params(params: ODQuadParams) -> np.ndarray:
@@ -89,7 +97,7 @@ def make_work() -> np.ndarray:
 
 # ------------------------------------------------------------------ kinematics
 @njit(cache=True, fastmath=False)
-def _platform_rotation(q):
+def platform_rotation(q):
     """R0 = Rz(psi) Ry(theta) Rx(phi) row-major, and the world theta axis Rz(psi) e_y."""
     cf, sf = cos(q[3]), sin(q[3])
     ct, st = cos(q[4]), sin(q[4])
@@ -103,7 +111,7 @@ def _platform_rotation(q):
 
 
 @njit(cache=True, fastmath=False)
-def _joint_rotations(r0, alpha, beta):
+def joint_rotations(r0, alpha, beta):
     """R1 = R0 Rx(alpha), R2 = R1 Ry(beta), row-major.
 
     Rx(alpha) keeps column 0 and turns columns 1, 2 in their plane; Ry(beta) keeps
@@ -153,8 +161,8 @@ def _views(work):
 @njit(cache=True, fastmath=False)
 def _kinematics(q, params, rot, axes, h, theta, theta_axes):
     """Rotations, world axes, composite first moments and inertias, Theta_b a_j."""
-    r0, pitch_axis = _platform_rotation(q)
-    r1, r2 = _joint_rotations(r0, q[6], q[7])
+    r0, pitch_axis = platform_rotation(q)
+    r1, r2 = joint_rotations(r0, q[6], q[7])
     for i in range(3):
         for j in range(3):
             rot[i, j] = r0[3 * i + j]
@@ -391,7 +399,7 @@ def dynamics_terms_into(q, qd, params, work, mass_out, coriolis_out, gravity_out
 @njit(cache=True, fastmath=False)
 def contact_jacobian_into(q, params, out):
     """J_C (6, 8) into out: [contact point velocity; platform angular velocity]."""
-    r0, pitch_axis = _platform_rotation(q)
+    r0, pitch_axis = platform_rotation(q)
     rc0, rc1, rc2 = params[P_CONTACT], params[P_CONTACT + 1], params[P_CONTACT + 2]
     p0 = r0[0] * rc0 + r0[1] * rc1 + r0[2] * rc2
     p1 = r0[3] * rc0 + r0[4] * rc1 + r0[5] * rc2
@@ -418,8 +426,8 @@ def contact_jacobian_into(q, params, out):
 @njit(cache=True, fastmath=False)
 def rotations_into(q, out):
     """R0, R1, R2 into out (3, 3, 3)."""
-    r0, _ = _platform_rotation(q)
-    r1, r2 = _joint_rotations(r0, q[6], q[7])
+    r0, _ = platform_rotation(q)
+    r1, r2 = joint_rotations(r0, q[6], q[7])
     for i in range(3):
         for j in range(3):
             out[0, i, j] = r0[3 * i + j]
@@ -430,8 +438,8 @@ def rotations_into(q, out):
 @njit(cache=True, fastmath=False)
 def rotational_axes_into(q, out):
     """World axes a_k (8, 3) into out; rows 0-2 (positions) are zero, as in the reference."""
-    r0, pitch_axis = _platform_rotation(q)
-    r1, _ = _joint_rotations(r0, q[6], q[7])
+    r0, pitch_axis = platform_rotation(q)
+    r1, _ = joint_rotations(r0, q[6], q[7])
     for i in range(3):
         for j in range(3):
             out[i, j] = 0.0
@@ -452,8 +460,8 @@ def generalized_force_into(q, thrusts, joint_torques, params, out):
     m0 = arm * (thrusts[1] - thrusts[3])
     m1 = arm * (thrusts[2] - thrusts[0])
     m2 = drag * (thrusts[0] - thrusts[1] + thrusts[2] - thrusts[3])
-    r0, pitch_axis = _platform_rotation(q)
-    r1, r2 = _joint_rotations(r0, q[6], q[7])
+    r0, pitch_axis = platform_rotation(q)
+    r1, r2 = joint_rotations(r0, q[6], q[7])
     out[0] = r2[2] * f_z
     out[1] = r2[5] * f_z
     out[2] = r2[8] * f_z
