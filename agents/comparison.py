@@ -226,8 +226,8 @@ class AgentSpec:
 def check_skip(env, skip_seconds: float) -> None:
     """``skip_seconds`` must leave part of the longest episode ``env`` runs (its step limits times dt)."""
     base = env.unwrapped
-    limits = [base.max_episode_steps, getattr(env, "_max_episode_steps", None)]  # gymnasium's TimeLimit
-    if env.spec is not None:
+    limits = [base.max_episode_steps]
+    if env.spec is not None:  # gymnasium's TimeLimit: gym.make records its limit in the spec
         limits.append(env.spec.max_episode_steps)
     duration = min(limit for limit in limits if limit is not None) * float(base.dt)
     if skip_seconds >= duration:

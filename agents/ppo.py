@@ -46,7 +46,8 @@ def make_env(env_id: str, action_mode: str, overrides: Mapping[str, Any] | None 
         env = gym.make(odquad_gym.env_id_for_mode(env_id, action_mode), **kwargs)
     except ValueError as error:
         raise ValueError(f"env_overrides: {error}") from None
-    if short := short_time_limit(getattr(env, "_max_episode_steps", None), env.unwrapped.max_episode_steps):
+    # gym.make records the TimeLimit it wraps in the spec
+    if short := short_time_limit(env.spec.max_episode_steps, env.unwrapped.max_episode_steps):
         env.close()
         raise ValueError(f"max_episode_steps: {short}")
     return env

@@ -82,7 +82,7 @@ class BatchedVecEnv(VecEnv):
         return [getattr(env, method_name)(*method_args, **method_kwargs) for env in self._targets(indices)]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._targets(indices)]  # the sub-envs are bare ODQuadEnv
+        return [False for _ in self._targets(indices)]  # the sub-envs are the vector env's worlds: no gym wrapper
 
     def get_images(self):
         return [None for _ in range(self.num_envs)]
