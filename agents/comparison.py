@@ -87,9 +87,10 @@ def shared_reward(manifests: Sequence[Mapping[str, Any]], scenario: Mapping[str,
     else:
         trained, origin = {}, "the env's defaults (configs/env/*.yaml)"
     reward = {**trained, **explicit}
-    text = f"reward for every row: {origin}" + (f", overridden by {listed(explicit)}" if explicit else "")
-    if reward:
-        text += f"; {listed(reward)}, env defaults for the other reward_* keys"
+    text = f"reward for every row: {origin}" + (f": {listed(reward)}, env defaults for the other reward_* keys"
+                                                  if reward else "")
+    if changed := {key: value for key, value in explicit.items() if trained.get(key) != value}:
+        text += f" ({listed(changed)} set for this comparison)"
     if others := [m.get("config_name", "?") for m in manifests[1:]
                   if {**keys(m.get("env_overrides") or {}), **explicit} != reward]:
         text += f" (runs {others} were trained with another reward)"
@@ -270,13 +271,25 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
     rf.env_version(env_id)
     reward_overrides, reward_text = shared_reward(manifests, scenario, reward)
     shared = {**reward_overrides, **scenario}
-    specs = [AgentSpec(ANALYTIC, "analytic", "residual", {**shared, "wrench_compensation": True}),
-             AgentSpec(ANALYTIC_NO_COMP, "analytic", "residual", {**shared, "wrench_compensation": False})]
+
+    def own_overrides(manifest: Mapping[str, Any]) -> dict[str, Any]:
+        """A run's env overrides other than the reward: the plant and task it was trained on."""
+        return {k: v for k, v in (manifest.get("env_overrides") or {}).items() if not k.startswith(REWARD_PREFIX)}
+
+    # the controller flies the plant and task of the (first) run, so that every change is paired on one episode
+    trained = own_overrides(manifests[0]) if manifests else {}
+    trained.pop("wrench_compensation", None)
+    baseline = {**trained, **shared}
+    specs = [AgentSpec(ANALYTIC, "analytic", "residual", {**baseline, "wrench_compensation": True}),
+             AgentSpec(ANALYTIC_NO_COMP, "analytic", "residual", {**baseline, "wrench_compensation": False})]
     if full_baseline or (full_baseline is None and any(m["action_mode"] == "full" for m in manifests)):
-        specs.append(AgentSpec(ANALYTIC_FULL, "analytic", "full", {**shared, "wrench_compensation": True}))
+        specs.append(AgentSpec(ANALYTIC_FULL, "analytic", "full", {**baseline, "wrench_compensation": True}))
     names, messages = {spec.name for spec in specs}, []
     for path, manifest in zip(runs, manifests):  # every run loaded first: a bad folder fails before the episodes
-        own = {k: v for k, v in (manifest.get("env_overrides") or {}).items() if not k.startswith(REWARD_PREFIX)}
+        own = own_overrides(manifest)
+        if {k: v for k, v in own.items() if k != "wrench_compensation"} != trained:
+            messages.append(f"{path}: trained on other env overrides than {runs[0]}; the controller rows fly "
+                            f"{runs[0]}'s ({quote(trained)})")
         env = make_env(env_id, manifest["action_mode"], {**own, **shared}, max_episode_steps)
         try:
             check_skip(env, skip_seconds)
@@ -369,7 +382,7 @@ def format_table(comparison: Mapping[str, Any]) -> str:
                      *("-" if name == comparison["reference"] or d is None else f"{d:+.1f}" for d in deltas)])
     seeds = comparison["seeds"]
     title = (f"{comparison['env_id']}: {comparison['episodes']} episodes, seeds {seeds[0]}..{seeds[-1]}, means over "
-             "episodes; 6-DoF RMS error = pos RMS + att RMS; d: change vs analytic" if seeds else comparison["env_id"])
+             "episodes; d: change vs analytic" if seeds else comparison["env_id"])
     reward = comparison.get("reward", {}).get("description")
     return "\n".join([*textwrap.wrap(title, TABLE_WIDTH, subsequent_indent="  "),
                       *(textwrap.wrap(reward, TABLE_WIDTH, subsequent_indent="  ") if reward else []),

@@ -212,10 +212,10 @@ def evaluate_sweep(folder: str | Path, episodes: int = 20, seed: int = 1000, ove
     if left_out:
         print(f"left out (not finished): {left_out}", file=stream)
     rf.atomic_write_json(out / OUTPUT_FILE, result)
-    print(f"wrote {out / OUTPUT_FILE}", file=stream)
+    print(f"wrote {(out / OUTPUT_FILE).resolve()}", file=stream)
     if plots:
         write_sweep_plots(result, out)
-        print(f"wrote {out / PLOT_FILE}", file=stream)
+        print(f"wrote {(out / PLOT_FILE).resolve()}", file=stream)
     return result
 
 

@@ -21,7 +21,7 @@ import pytest
 pytestmark = pytest.mark.integration  # imports every CLI (SB3, Ray): outside the 60-s edit loop
 
 ROOT = Path(__file__).resolve().parent.parent
-PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+PAGES = [ROOT / "README.md", ROOT / "zoo" / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 # templates, not commands: a placeholder the reader fills in (an example run folder's time
 # stamp, a cluster address, a peer's venv)
 TEMPLATE = re.compile(r"<[a-z-]+>|\[DIR \.\.\.\]|20250101-120000|--address 10\.0\.0\.1|\bR/bin/python\b")

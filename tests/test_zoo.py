@@ -1,0 +1,55 @@
+"""The shipped policies (zoo/) load in a line and fly, with no training."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents import load_policy
+from agents.comparison import compare
+
+pytestmark = pytest.mark.integration  # torch and SB3
+
+ZOO = Path(__file__).resolve().parent.parent / "zoo"
+SHIPPED = sorted(path.parent for path in ZOO.glob("*/seed_*/run.json"))
+SAFE_FILES = {"policy.pt", "vecnormalize.npz", "config.yaml", "run.json", "command.txt"}
+
+
+def test_the_zoo_ships_five_seeds_per_policy_in_safe_formats_only():
+    names = {path.parent.name for path in SHIPPED}
+    assert names, "no shipped policy under zoo/"
+    for name in names:
+        assert len([p for p in SHIPPED if p.parent.name == name]) >= 5, name
+    for folder in SHIPPED:
+        assert {p.name for p in folder.iterdir()} <= SAFE_FILES, folder
+        assert "trial" in (folder / "command.txt").read_text()  # the command that trained it
+
+
+@pytest.mark.parametrize("folder", SHIPPED[:1], ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_a_shipped_policy_loads_and_flies_an_episode(folder):
+    policy = load_policy(folder)
+    env = policy.make_env()
+    assert env.spec.id == json.loads((folder / "run.json").read_text())["env_id"]
+    obs, info = env.reset(seed=1000)
+    steps, terminated, truncated = 0, False, False
+    corrections = []
+    while not (terminated or truncated):
+        action = policy(obs)
+        assert action.shape == env.action_space.shape and env.action_space.contains(action)
+        corrections.append(np.abs(action).max())
+        obs, reward, terminated, truncated, info = env.step(action)
+        steps += 1
+    assert truncated and not terminated and steps == env.unwrapped.max_episode_steps
+    assert max(corrections) > 1e-3  # a trained residual, not the zero action of an untrained one
+    env.close()
+
+
+def test_the_controller_rows_fly_the_plant_the_runs_were_trained_on(tmp_path):
+    """Paired changes need one plant: a mismatch-trained run's controller rows fly the mismatch too."""
+    folder = ZOO / "ppo_residual_hover_mismatch" / "seed_0"
+    result = compare([folder], episodes=1, seed=1000, out=tmp_path, plots=False, stream=open(tmp_path / "log", "w"))
+    for name in ("analytic", "analytic_no_comp", "seed_0"):
+        assert result["agents"][name]["env_overrides"]["model_mismatch"] == {"enabled": True}, name
