@@ -329,7 +329,8 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
     summaries = {name: summarize(r) for name, r in results.items()}
     comparison: dict[str, Any] = {
         "env_id": env_id, "episodes": episodes, "seeds": [seed + i for i in range(episodes)],
-        "scenario_overrides": scenario, "max_episode_steps": max_episode_steps, "skip_seconds": skip_seconds,
+        "scenario_overrides": scenario, "trained_overrides": trained, "max_episode_steps": max_episode_steps,
+        "skip_seconds": skip_seconds,
         "reference": ANALYTIC, "reward": {"source": reward, "overrides": reward_overrides, "description": reward_text},
         "definitions": DEFINITIONS, "agents": {},
     }
@@ -381,10 +382,19 @@ def format_table(comparison: Mapping[str, Any]) -> str:
         rows.append([_short(name), *(f"{entry['summary'][key]:.{units[key][1]}f}" for key, _ in TABLE_COLUMNS),
                      *("-" if name == comparison["reference"] or d is None else f"{d:+.1f}" for d in deltas)])
     seeds = comparison["seeds"]
+    skip = comparison.get("skip_seconds") or 0.0
     title = (f"{comparison['env_id']}: {comparison['episodes']} episodes, seeds {seeds[0]}..{seeds[-1]}, means over "
-             "episodes; d: change vs analytic" if seeds else comparison["env_id"])
+             f"episodes ({f'after the first {skip:g} s' if skip else 'whole episodes'}); d: change vs analytic"
+             if seeds else comparison["env_id"])
+    # what every row flies besides the reward: the plant and task the runs were trained on, and --override's
+    plant = {**comparison.get("trained_overrides", {}), **{k: v for k, v in comparison.get("scenario_overrides",
+                                                                                               {}).items()
+                                                          if not k.startswith(REWARD_PREFIX)}}
+    flown = ("every row flies the same episodes of the env " + (
+        "with " + ", ".join(f"{k}={printable(v)}" for k, v in plant.items()) if plant else "at its defaults"))
     reward = comparison.get("reward", {}).get("description")
     return "\n".join([*textwrap.wrap(title, TABLE_WIDTH, subsequent_indent="  "),
+                      *textwrap.wrap(flown, TABLE_WIDTH, subsequent_indent="  "),
                       *(textwrap.wrap(reward, TABLE_WIDTH, subsequent_indent="  ") if reward else []),
                       *align(rows, 2)])
 

@@ -419,14 +419,17 @@ def train(config_path: str | os.PathLike | None = DEFAULT_CONFIG, *, overrides: 
     if compare and episodes > 0:
         from .comparison import compare as run_comparison
 
-        scenario = {k: v for k, v in config["env_overrides"].items() if k != "wrench_compensation"}
-        try:
+        try:  # the controller rows fly the run's own plant and task (compare's default)
             result.comparison = run_comparison([path], env_id=config["env_id"], episodes=episodes, seed=seed,
-                                               overrides=scenario, max_episode_steps=config["max_episode_steps"],
-                                               out=path / "comparison")
+                                               max_episode_steps=config["max_episode_steps"], out=path / "comparison")
         except ValueError as error:
             raise TrainingError(f"training finished and {path} is saved, but the comparison failed: {error}. Rerun it "
                                 f"with: python -m agents.evaluate --runs {path} --episodes {episodes} --seed {seed}") from None
+        (policy,) = [entry for entry in result.comparison["agents"].values() if entry["kind"] == "policy"]
+        change = policy["delta_vs_analytic_pct"]
+        print(f"[train] on {episodes} held-out episodes (seeds {seed}..{seed + episodes - 1}, never trained on), the "
+              f"policy's position RMS is {change['pos_rms_mm']:+.1f} % and its attitude RMS {change['att_rms_deg']:+.1f} "
+              "% against the analytic controller alone on the same episodes", flush=True)
     return result
 
 

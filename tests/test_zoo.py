@@ -53,3 +53,16 @@ def test_the_controller_rows_fly_the_plant_the_runs_were_trained_on(tmp_path):
     result = compare([folder], episodes=1, seed=1000, out=tmp_path, plots=False, stream=open(tmp_path / "log", "w"))
     for name in ("analytic", "analytic_no_comp", "seed_0"):
         assert result["agents"][name]["env_overrides"]["model_mismatch"] == {"enabled": True}, name
+
+
+def test_the_readme_policy_snippet_runs_as_written(monkeypatch):
+    """The README's load-a-policy block, verbatim, from the repo root."""
+    import re
+
+    readme = (ZOO.parent / "README.md").read_text()
+    section = readme[readme.index("A shipped policy loads in a line"):]
+    code = re.search(r"```python\n(.*?)```", section, re.DOTALL).group(1)
+    monkeypatch.chdir(ZOO.parent)
+    namespace: dict = {}
+    exec(compile(code, "README.md policy snippet", "exec"), namespace)  # noqa: S102 - the README's own code
+    assert namespace["obs"].shape == (44,) and not namespace["terminated"]
