@@ -10,6 +10,28 @@ import yaml
 from odquad_gym.model import ODQuadModel
 from odquad_gym.params import ODQuadParams
 
+# a module whose every test is an integration test says so in one line
+INTEGRATION_MODULE = "\npytestmark = pytest.mark.integration"
+
+
+def pytest_ignore_collect(collection_path: Path, config: pytest.Config) -> bool | None:
+    """Skip importing an integration module (torch, SB3, Ray: seconds each) that ``-m`` deselects whole.
+
+    ``-m "not slow and not integration"`` is the edit loop: its modules must not cost their imports.
+    A mark expression is and/or/not over names, so it evaluates as Python; one naming other marks
+    keeps the normal collection."""
+    expression = config.getoption("markexpr")
+    if not expression or collection_path.suffix != ".py" or not collection_path.name.startswith("test_"):
+        return None
+    if INTEGRATION_MODULE not in collection_path.read_text():
+        return None
+    try:  # selected with the integration mark and with or without slow?
+        selected = [eval(expression, {"__builtins__": {}}, {"integration": True, "slow": slow})  # noqa: S307
+                    for slow in (False, True)]
+    except (NameError, SyntaxError):
+        return None
+    return True if not any(selected) else None
+
 
 @pytest.fixture(scope="session")
 def params() -> ODQuadParams:
