@@ -273,8 +273,10 @@ class ODQuadCore:
     """
 
     def __init__(self, num_worlds: int, task: str = "hover", action_mode: str = "residual", trajectory=None,
-                 env_id: str | None = None, name: str = "ODQuadCore", **overrides: Any) -> None:
+                 env_id: str | None = None, name: str = "ODQuadCore", masks: bool = True, **overrides: Any) -> None:
         self.name = name
+        # Gymnasium's "_key" masks of the batched info: a vector env's; a single env reads its row only
+        self.masks = masks
         self.worlds = [World(task, action_mode, trajectory, env_id, overrides) for _ in range(num_worlds)]
         self.size = len(self.worlds)
         first = self.worlds[0]
@@ -396,8 +398,8 @@ class ODQuadCore:
             "time": state[:, kernels.S.TIME].copy(),
             "termination_reason": REASON_NAMES[codes],
             "grasped": np.zeros(n, dtype=bool),
-            "faults": np.full(n, None, dtype=object),
-            "mismatch": np.full(n, None, dtype=object),
+            "faults": np.empty(n, dtype=object),  # None where not reported
+            "mismatch": np.empty(n, dtype=object),
         }
         if len(rows) < n:
             for key in ("wrench_estimate", "baseline_action", "applied_action", "baseline_saturation", "time"):
@@ -409,11 +411,14 @@ class ODQuadCore:
                 infos["wrench_true"][e] = world.plant.contact_wrench()
             infos["faults"][e] = world.active_faults()
             infos["mismatch"][e] = world.mismatch_info()
+        columns = terms.T.copy()
+        if not self.masks:
+            infos["reward_terms"] = dict(zip(REWARD_TERMS, columns))
+            return infos
         # Gymnasium's masks, each its own array (rows of one), as each term's values
         masks = np.repeat(reported[None], len(INFO_FIELDS) + len(REWARD_TERMS), axis=0)
         for i, key in enumerate(INFO_FIELDS):
             infos[f"_{key}"] = masks[i]
-        columns = terms.T.copy()
         reward_terms: dict[str, np.ndarray] = {}
         for i, name in enumerate(REWARD_TERMS):
             reward_terms[name], reward_terms[f"_{name}"] = columns[i], masks[len(INFO_FIELDS) + i]

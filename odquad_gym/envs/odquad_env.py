@@ -236,7 +236,7 @@ class ODQuadEnv(gym.Env):
             raise ValueError(f"render_mode: {render_mode!r} is not one of {self.metadata['render_modes']} or None")
         if render_mode is not None:
             RENDERERS[render_mode].check_available()
-        self.core = ODQuadCore(1, task, action_mode, trajectory, env_id, name="ODQuadEnv", **overrides)
+        self.core = ODQuadCore(1, task, action_mode, trajectory, env_id, name="ODQuadEnv", masks=False, **overrides)
         self.render_mode = render_mode
         self.world = world = self.core.worlds[0]
         # the world's parts and configuration, as env.unwrapped.<name>
