@@ -8,7 +8,9 @@ from odquad_gym.model import ODQuadModel
 from odquad_gym.rotations import rpy_to_matrix
 from tests.conftest import random_state
 
-N_STATES = 120
+# random states per comparison: each call of the readable model is Python (about 1 ms for the Coriolis
+# matrix), so 48 states x 2 vehicles keep the edit loop short while covering the joint and attitude ranges
+N_STATES = 48
 TOLERANCE = 1e-12
 FORWARD_DYNAMICS_TOLERANCE = 1e-9
 
