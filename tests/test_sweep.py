@@ -259,11 +259,14 @@ def test_ctrl_c_stops_the_sweep_and_the_rerun_continues(tmp_path, processes):
     assert process.returncode == sw.EXIT_INTERRUPTED, log[-3000:]
     index = json.loads((output / sw.SWEEP_FILE).read_text())
     assert {e["status"] for e in index["trials"].values()} == {"interrupted"}
+    steps = {}
     for seed in (0, 1):
         run_dir = output / f"runs/base/seed_{seed}"
         assert not [p for p in run_dir.rglob("*") if p.name.endswith((".tmp", ".creating"))]
-        rf.read_state(run_dir, "", True)  # a complete save
-    steps = {s: manifest(output / f"runs/base/seed_{s}")["num_timesteps"] for s in (0, 1)}
+        # the newest complete save, where the rerun must continue: the worker stopped by Ray may have
+        # saved once more after run.json's last update (files first, then the manifest), and that save counts
+        steps[seed] = rf.read_state(run_dir, "", True).num_timesteps
+        assert steps[seed] >= manifest(run_dir)["num_timesteps"]
     changed = yaml.safe_load(path.read_text())
     changed["total_timesteps"] = max(steps.values()) + 256
     path.write_text(yaml.safe_dump(changed))
