@@ -276,9 +276,12 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
         """A run's env overrides other than the reward: the plant and task it was trained on."""
         return {k: v for k, v in (manifest.get("env_overrides") or {}).items() if not k.startswith(REWARD_PREFIX)}
 
+    def plant(overrides: Mapping[str, Any]) -> dict[str, Any]:
+        """The overrides without the compensation switch, which the controller rows set themselves."""
+        return {k: v for k, v in overrides.items() if k != "wrench_compensation" and not k.startswith(REWARD_PREFIX)}
+
     # the controller flies the plant and task of the (first) run, so that every change is paired on one episode
-    trained = own_overrides(manifests[0]) if manifests else {}
-    trained.pop("wrench_compensation", None)
+    trained = plant(own_overrides(manifests[0])) if manifests else {}
     baseline = {**trained, **shared}
     specs = [AgentSpec(ANALYTIC, "analytic", "residual", {**baseline, "wrench_compensation": True}),
              AgentSpec(ANALYTIC_NO_COMP, "analytic", "residual", {**baseline, "wrench_compensation": False})]
@@ -287,7 +290,7 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
     names, messages = {spec.name for spec in specs}, []
     for path, manifest in zip(runs, manifests):  # every run loaded first: a bad folder fails before the episodes
         own = own_overrides(manifest)
-        if {k: v for k, v in own.items() if k != "wrench_compensation"} != trained:
+        if plant(own) != trained:
             messages.append(f"{path}: trained on other env overrides than {runs[0]}; the controller rows fly "
                             f"{runs[0]}'s ({quote(trained)})")
         env = make_env(env_id, manifest["action_mode"], {**own, **shared}, max_episode_steps)
@@ -329,7 +332,7 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
     summaries = {name: summarize(r) for name, r in results.items()}
     comparison: dict[str, Any] = {
         "env_id": env_id, "episodes": episodes, "seeds": [seed + i for i in range(episodes)],
-        "scenario_overrides": scenario, "trained_overrides": trained, "max_episode_steps": max_episode_steps,
+        "scenario_overrides": scenario, "plant_overrides": plant(baseline), "max_episode_steps": max_episode_steps,
         "skip_seconds": skip_seconds,
         "reference": ANALYTIC, "reward": {"source": reward, "overrides": reward_overrides, "description": reward_text},
         "definitions": DEFINITIONS, "agents": {},
@@ -387,11 +390,9 @@ def format_table(comparison: Mapping[str, Any]) -> str:
              f"episodes ({f'after the first {skip:g} s' if skip else 'whole episodes'}); d: change vs analytic"
              if seeds else comparison["env_id"])
     # what every row flies besides the reward: the plant and task the runs were trained on, and --override's
-    plant = {**comparison.get("trained_overrides", {}), **{k: v for k, v in comparison.get("scenario_overrides",
-                                                                                               {}).items()
-                                                          if not k.startswith(REWARD_PREFIX)}}
-    flown = ("every row flies the same episodes of the env " + (
-        "with " + ", ".join(f"{k}={printable(v)}" for k, v in plant.items()) if plant else "at its defaults"))
+    plant = comparison.get("plant_overrides") or {}
+    flown = "every row flies the same episodes of the env " + (
+        "with " + ", ".join(f"{k}={printable(v)}" for k, v in plant.items()) if plant else "at its defaults")
     reward = comparison.get("reward", {}).get("description")
     return "\n".join([*textwrap.wrap(title, TABLE_WIDTH, subsequent_indent="  "),
                       *textwrap.wrap(flown, TABLE_WIDTH, subsequent_indent="  "),

@@ -191,10 +191,9 @@ def evaluate_sweep(folder: str | Path, episodes: int = 20, seed: int = 1000, ove
                               "bootstrap_reps": reps, "left_out": left_out, "definitions": __doc__, "configs": {}}
     for config_name, runs in groups.items():
         config = load_config(folder / CONFIGS_DIR / f"{config_name}.yaml")
-        scenario = {k: v for k, v in config["env_overrides"].items() if k != "wrench_compensation"}
         print(f"[evaluate] {config_name}: {len(runs)} seeds x {episodes} episodes", file=stream, flush=True)
         comparison = compare(runs, env_id=env_id or config["env_id"], episodes=episodes, seed=seed,
-                             overrides={**scenario, **(overrides or {})},
+                             overrides=overrides,  # the runs' own plant and task: compare's default
                              max_episode_steps=config["max_episode_steps"] if max_episode_steps is None else max_episode_steps,
                              out=out / config_name, best=best, skip_seconds=skip_seconds, plots=plots, stream=stream,
                              trust_pickle=trust_pickle, reward=reward, vec_env=vec_env, num_envs=num_envs)

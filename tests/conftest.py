@@ -26,7 +26,7 @@ def pytest_ignore_collect(collection_path: Path, config: pytest.Config) -> bool 
     if INTEGRATION_MODULE not in collection_path.read_text():
         return None
     try:  # selected with the integration mark and with or without slow?
-        selected = [eval(expression, {"__builtins__": {}}, {"integration": True, "slow": slow})  # noqa: S307
+        selected = [eval(expression, {"__builtins__": {}}, {"integration": True, "slow": slow})
                     for slow in (False, True)]
     except (NameError, SyntaxError):
         return None

@@ -47,7 +47,7 @@ def zero_action_episode(env: gym.Env, seed: int) -> dict:
         joint.append(np.linalg.norm(info["joint_error"]))
         thrust += float(np.sum(info["applied_action"][:4]))
         done = terminated or truncated
-    rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
+    rms = lambda x: float(np.sqrt(np.mean(np.square(x))))
     return {"steps": len(pos), "success": not terminated, "return": total, "pos_rms_mm": 1e3 * rms(pos),
             "pos_max_mm": 1e3 * max(pos), "att_rms_deg": np.degrees(rms(att)), "att_max_deg": np.degrees(max(att)),
             "joint_rms_deg": np.degrees(rms(joint)), "energy_Ns": thrust * env.unwrapped.dt}

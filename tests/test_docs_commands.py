@@ -122,7 +122,7 @@ def test_a_wrong_command_is_caught(command, monkeypatch):
 def test_the_results_table_command_runs_as_written(capsys, monkeypatch):
     """The short read-only command of the results page runs whole and prints its table."""
     (command,) = [c for _, c in COMMANDS if c.startswith("python -m agents.sweep_eval")][:1]
-    target, argv, _ = _target(_expand(shlex.split(command)))
+    _, argv, _ = _target(_expand(shlex.split(command)))
     monkeypatch.chdir(ROOT)
     from agents.sweep_eval import main
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
@@ -33,14 +34,14 @@ def test_a_shipped_policy_loads_and_flies_an_episode(folder):
     policy = load_policy(folder)
     env = policy.make_env()
     assert env.spec.id == json.loads((folder / "run.json").read_text())["env_id"]
-    obs, info = env.reset(seed=1000)
+    obs, _ = env.reset(seed=1000)
     steps, terminated, truncated = 0, False, False
     corrections = []
     while not (terminated or truncated):
         action = policy(obs)
         assert action.shape == env.action_space.shape and env.action_space.contains(action)
         corrections.append(np.abs(action).max())
-        obs, reward, terminated, truncated, info = env.step(action)
+        obs, _, terminated, truncated, _ = env.step(action)
         steps += 1
     assert truncated and not terminated and steps == env.unwrapped.max_episode_steps
     assert max(corrections) > 1e-3  # a trained residual, not the zero action of an untrained one
@@ -50,7 +51,8 @@ def test_a_shipped_policy_loads_and_flies_an_episode(folder):
 def test_the_controller_rows_fly_the_plant_the_runs_were_trained_on(tmp_path):
     """Paired changes need one plant: a mismatch-trained run's controller rows fly the mismatch too."""
     folder = ZOO / "ppo_residual_hover_mismatch" / "seed_0"
-    result = compare([folder], episodes=1, seed=1000, out=tmp_path, plots=False, stream=open(tmp_path / "log", "w"))
+    result = compare([folder], episodes=1, seed=1000, out=tmp_path, plots=False, stream=io.StringIO())
+    assert result["plant_overrides"] == {"model_mismatch": {"enabled": True}}
     for name in ("analytic", "analytic_no_comp", "seed_0"):
         assert result["agents"][name]["env_overrides"]["model_mismatch"] == {"enabled": True}, name
 
