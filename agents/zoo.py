@@ -8,6 +8,9 @@ what each was trained with, by which commit and command) or any ``runs/`` folder
     env = policy.make_env()                       # the id, action mode and overrides it was trained on
     obs, info = env.reset(seed=1000)
     obs, reward, terminated, truncated, info = env.step(policy(obs))
+
+It is also the loader that ``python -m odquad_gym.envs.record --policy FOLDER`` finds through the
+``odquad_gym.policy_loaders`` entry point (pyproject.toml), since the env layer imports nothing from here.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from . import run_folder as rf
+from .config import env_kwargs
 from .ppo import make_env
 
 
@@ -33,6 +37,18 @@ class Policy:
             self.run, self.warnings = rf.load_run(folder, env, self.env_id, best=best)
         finally:
             env.close()
+
+    @property
+    def gym_id(self) -> str:
+        """The registered id the policy flies (its task in its action mode)."""
+        import odquad_gym
+
+        return odquad_gym.env_id_for_mode(self.env_id, self.action_mode)
+
+    @property
+    def gym_kwargs(self) -> dict:
+        """The ``gym.make`` keywords of its env: the action mode, the overrides and the time limit it was trained with."""
+        return env_kwargs(self.action_mode, self.env_overrides, self.max_episode_steps)
 
     def make_env(self, **overrides):
         """``gym.make`` of the env the policy was trained on; ``overrides`` change its config keys."""

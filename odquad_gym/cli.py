@@ -91,6 +91,13 @@ def input_file(text: str) -> Path:
     return path
 
 
+def input_dir(text: str) -> Path:
+    path = Path(text)
+    if not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} {'is not a folder' if path.exists() else 'does not exist'}")
+    return path
+
+
 def output_file(text: str) -> Path:
     """A file to write: not a folder, and no file where its folder should be."""
     path = Path(text)

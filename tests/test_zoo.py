@@ -68,3 +68,30 @@ def test_the_readme_policy_snippet_runs_as_written(monkeypatch):
     namespace: dict = {}
     exec(compile(code, "README.md policy snippet", "exec"), namespace)  # noqa: S102 - the README's own code
     assert namespace["obs"].shape == (44,) and not namespace["terminated"]
+
+
+def test_record_flies_a_shipped_policy_on_its_own_env(tmp_path, capsys):
+    """``odquad_gym.envs.record --policy`` finds the agents' loader through its entry point and flies the policy."""
+    from odquad_gym.envs import record
+
+    folder = ZOO / "ppo_residual_hover_mismatch" / "seed_0"
+    policy = record.load_policy(folder)  # the entry point's loader: the same policy as agents.load_policy
+    assert policy.gym_id == "ODQuad-Hover-v0" and policy.gym_kwargs["model_mismatch"] == {"enabled": True}
+    actions = []
+
+    def flying(obs):
+        actions.append(policy(obs))
+        return actions[-1]
+
+    frames = record.record(policy.gym_id, tmp_path / "policy.gif", seconds=0.2, every=1, width=32, height=24,
+                           progress_bar=False, env_kwargs=policy.gym_kwargs, policy=flying)
+    assert frames == len(actions) + 1 == 11  # the reset frame and one per 50 Hz step
+    assert max(np.abs(action).max() for action in actions) > 1e-3  # the trained residual, not the zero action
+    out = tmp_path / "cli.gif"
+    record.main(["--policy", str(folder), "--seconds", "0.1", "--out", str(out), "--width", "32", "--height", "24",
+                 "--no-progress-bar"])
+    # the GIF keeps one frame in 2 by default: the reset frame and 2 of the 5 steps
+    assert out.is_file() and "3 frames" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_info:
+        record.main(["--policy", str(tmp_path), "--out", str(tmp_path / "x.gif")])  # no run folder: one line
+    assert exit_info.value.code == 2

@@ -1,13 +1,19 @@
-"""Record a baseline (zero-residual) episode of an ODQuad env to an MP4 video or an animated GIF.
+"""Record an episode of an ODQuad env, the baseline's or a trained policy's, to an MP4 video or an animated GIF.
 
     python -m odquad_gym.envs.record --env ODQuad-GraspTransport-v0 --seconds 20            # runs/episode-<time>.mp4
+    python -m odquad_gym.envs.record --policy zoo/ppo_residual_hover_mismatch/seed_0 --seconds 10  # a shipped policy
     python -m odquad_gym.envs.record --env ODQuad-Hover-v0 --out runs/hover.gif --seconds 5
     python -m odquad_gym.envs.record --at 8 14 26 --labels approach lift transport \
         --out docs/odquad_grasp_transport.png --width 400 --height 260      # the README's still images
 
 Renders one frame per policy step (``render_mode="rgb_array"``, camera ``tracking``)
 with an all-zero residual action, i.e. the paper's baseline controller alone, with a
-progress bar over the simulated time. The format follows the file's suffix:
+progress bar over the simulated time. ``--policy FOLDER`` flies a trained policy instead,
+on the env it was trained on (its id, action mode and overrides; ``--env`` is then not
+used). The folder is read by the loader that the ``agents`` layer registers under the
+entry point group :data:`POLICY_LOADER_GROUP` (``load_policy``, the safe formats only), so
+this module, a layer below ``agents``, imports nothing above it; it needs the ``[train]``
+extra (torch, SB3). The format follows the file's suffix:
 
 * ``.mp4`` (the default): H.264 through imageio-ffmpeg, which ships its own ffmpeg
   binary (``pip install "odquad-gym[video]"``); every policy step is a frame (50 fps);
@@ -31,6 +37,11 @@ from pathlib import Path
 import odquad_gym  # noqa: F401  (registers the envs, sets MUJOCO_GL before mujoco loads)
 from odquad_gym import cli
 from odquad_gym.outputs import timestamped
+
+# the entry point group where the agents layer registers its run-folder loader (pyproject.toml): a loader is
+# ``load_policy(folder) -> policy`` with ``policy(obs) -> action`` and the ``gym_id`` / ``gym_kwargs`` of its env
+POLICY_LOADER_GROUP = "odquad_gym.policy_loaders"
+POLICY_LOADER_NAME = "load_policy"
 
 FORMATS = (".mp4", ".gif")
 # frames kept per policy step by default: MP4 plays any rate; GIF delays are multiples of 10 ms (20 ms = 50 Hz
@@ -87,9 +98,47 @@ class _Mp4Writer:
         self._writer.close()
 
 
+def load_policy(folder: str | Path):
+    """The trained policy of run folder ``folder``, through the loader of :data:`POLICY_LOADER_GROUP`.
+
+    A missing loader (the ``[train]`` extra or the package not installed) or a bad folder is a ValueError."""
+    from importlib.metadata import entry_points
+
+    found = entry_points(group=POLICY_LOADER_GROUP, name=POLICY_LOADER_NAME)
+    if not found:
+        raise ValueError(f"--policy: no policy loader is installed (entry point group {POLICY_LOADER_GROUP!r}); "
+                         "install the package with its [train] extra: pip install -e \".[train]\"")
+    try:
+        loader = next(iter(found)).load()
+    except ImportError as error:
+        raise ValueError(f"--policy: the policy loader needs the [train] extra ({error})") from None
+    return loader(folder)
+
+
+def _make_env(env_id: str, env_kwargs: dict | None, width: int, height: int):
+    import gymnasium as gym
+
+    kwargs = {"action_mode": "residual", **(env_kwargs or {})}
+    return gym.make(env_id, render_mode="rgb_array", render_width=width, render_height=height, **kwargs)
+
+
+def _actor(env, policy):
+    """``obs -> action``: ``policy``, or the all-zero residual (the controller alone) without one."""
+    import numpy as np
+
+    if policy is not None:
+        return policy
+    zero = np.zeros(env.action_space.shape, dtype=np.float32)
+    return lambda observation: zero
+
+
 def record(env_id: str, out: Path, seconds: float, seed: int = 0, every: int | None = None,
-           width: int = 480, height: int = 360, progress_bar: bool = True) -> int:
-    """Write the video (format from ``out``'s suffix); returns the number of frames written."""
+           width: int = 480, height: int = 360, progress_bar: bool = True, env_kwargs: dict | None = None,
+           policy=None) -> int:
+    """Write the video (format from ``out``'s suffix); returns the number of frames written.
+
+    ``policy`` (``obs -> action``) flies the episode instead of the zero residual; ``env_kwargs`` are the
+    ``gym.make`` keywords of ``env_id`` (default: the residual mode and the id's own config)."""
     import gymnasium as gym
     import numpy as np
     from tqdm import tqdm
@@ -105,9 +154,10 @@ def record(env_id: str, out: Path, seconds: float, seed: int = 0, every: int | N
         raise ValueError(f"--every: expected an integer >= 1, got {every}")
     if suffix == ".mp4" and (width % MP4_MACRO_BLOCK or height % MP4_MACRO_BLOCK):
         raise ValueError(f"--width/--height: an MP4 needs even sizes, got {width} x {height}")
-    env = gym.make(env_id, action_mode="residual", render_mode="rgb_array", render_width=width, render_height=height)
+    env = _make_env(env_id, env_kwargs, width, height)
     try:
-        env.reset(seed=seed)
+        observation, _ = env.reset(seed=seed)
+        act = _actor(env, policy)
         dt = env.unwrapped.dt
         steps = round(seconds / dt)
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -121,11 +171,10 @@ def record(env_id: str, out: Path, seconds: float, seed: int = 0, every: int | N
             count += 1
 
         add(env.render())
-        zero = np.zeros(env.action_space.shape, dtype=np.float32)
         with tqdm(total=steps, desc=f"recording {env_id}", unit="step", disable=not progress_bar,
                   file=sys.stderr) as bar:
             for step in range(steps):
-                _, _, terminated, truncated, info = env.step(zero)
+                observation, _, terminated, truncated, info = env.step(act(observation))
                 bar.update()
                 if (step + 1) % every == 0:
                     add(env.render())
@@ -139,9 +188,9 @@ def record(env_id: str, out: Path, seconds: float, seed: int = 0, every: int | N
 
 
 def snapshot(env_id: str, out: Path, times: list[float], labels: list[str] | None = None, seed: int = 0,
-             width: int = 400, height: int = 260) -> None:
-    """Write one PNG of stills of the zero-residual episode at ``times`` (s), side by side."""
-    import gymnasium as gym
+             width: int = 400, height: int = 260, env_kwargs: dict | None = None, policy=None) -> None:
+    """Write one PNG of stills of the episode at ``times`` (s), side by side (``policy``, ``env_kwargs``: as
+    :func:`record`)."""
     import matplotlib
     import numpy as np
 
@@ -152,15 +201,15 @@ def snapshot(env_id: str, out: Path, times: list[float], labels: list[str] | Non
     labels = labels or [""] * len(times)
     if len(labels) != len(times) or not times or times[0] < 0:
         raise ValueError(f"--at/--labels: expected as many labels as times >= 0, got {times} and {labels}")
-    env = gym.make(env_id, action_mode="residual", render_mode="rgb_array", render_width=width, render_height=height)
+    env = _make_env(env_id, env_kwargs, width, height)
     stills = []
     try:
-        env.reset(seed=seed)
-        zero = np.zeros(env.action_space.shape, dtype=np.float32)
+        observation, _ = env.reset(seed=seed)
+        act = _actor(env, policy)
         base = env.unwrapped
         for t in times:
             while base.loop.time < t - 0.5 * base.dt:
-                _, _, terminated, truncated, _ = env.step(zero)
+                observation, _, terminated, truncated, _ = env.step(act(observation))
                 if terminated or truncated:
                     raise ValueError(f"--at: the episode ended at t={base.loop.time:.2f} s, before {t} s")
             stills.append(env.render())
@@ -193,20 +242,29 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--at", type=float, nargs="+", default=None, metavar="T",
                         help="write stills at these times (s) to a PNG instead of a video")
     parser.add_argument("--labels", nargs="+", default=None, help="titles of the --at stills")
+    parser.add_argument("--policy", type=cli.input_dir, default=None, metavar="FOLDER",
+                        help="fly this trained policy (a run folder, e.g. zoo/<name>/seed_0) on its own env")
     args = parser.parse_args(argv)
     import gymnasium as gym
 
-    if args.env not in gym.registry or not args.env.startswith("ODQuad-"):
+    env_id, env_kwargs, policy = args.env, None, None
+    if args.policy is not None:
+        try:
+            policy = load_policy(args.policy)
+        except ValueError as error:
+            parser.error(str(error))
+        env_id, env_kwargs = policy.gym_id, policy.gym_kwargs
+    elif args.env not in gym.registry or not args.env.startswith("ODQuad-"):
         parser.error(f"--env: {args.env[:40]!r} is not an ODQuad id; one of {sorted(k for k in gym.registry if k.startswith('ODQuad-'))}")
     try:
         if args.at is not None:
             out = (args.out or timestamped("stills", ".png")).resolve()
-            snapshot(args.env, out, args.at, args.labels, args.seed, args.width, args.height)
+            snapshot(env_id, out, args.at, args.labels, args.seed, args.width, args.height, env_kwargs, policy)
             print(f"wrote {out}")
             return
         out = (args.out or timestamped("episode", ".mp4")).resolve()
-        count = record(args.env, out, args.seconds, args.seed, args.every, args.width, args.height,
-                       progress_bar=not args.no_progress_bar)
+        count = record(env_id, out, args.seconds, args.seed, args.every, args.width, args.height,
+                       progress_bar=not args.no_progress_bar, env_kwargs=env_kwargs, policy=policy)
     except ValueError as error:  # a bad suffix, size or time: one line
         parser.error(str(error))
     print(f"wrote {out} ({count} frames)")
