@@ -139,8 +139,6 @@ def record(env_id: str, out: Path, seconds: float, seed: int = 0, every: int | N
 
     ``policy`` (``obs -> action``) flies the episode instead of the zero residual; ``env_kwargs`` are the
     ``gym.make`` keywords of ``env_id`` (default: the residual mode and the id's own config)."""
-    import gymnasium as gym
-    import numpy as np
     from tqdm import tqdm
 
     out = Path(out)
