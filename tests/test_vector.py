@@ -112,7 +112,9 @@ def test_same_step_autoreset_returns_the_next_episode_and_keeps_the_last():
 
 def test_the_step_kernel_is_the_readable_observation_reward_and_termination():
     """Paired definitions: step_kernel (compiled, batched) against observation.py / reward.py."""
-    env = gym.make("ODQuad-Track-v0", sensor_noise_scale_range=[1.0, 3.0])
+    # every reward weight non-zero, so that each term is compared with a value
+    env = gym.make("ODQuad-Track-v0", sensor_noise_scale_range=[1.0, 3.0], reward_action_size_weight=0.2,
+                   reward_termination_penalty=1.0)
     base = env.unwrapped
     env.reset(seed=4)
     reward_function = RewardFunction(base.config, base.params)
@@ -137,6 +139,7 @@ def test_the_step_kernel_is_the_readable_observation_reward_and_termination():
         assert termination_reason(errors, base.config) == info["termination_reason"]
         terms = reward_function.terms(errors, loop.last_period.applied_mean, np.clip(action, -1, 1), previous,
                                       terminated)
+        assert terms["action_size"] < 0.0
         for name, value in terms.items():
             assert abs(info["reward_terms"][name] - value) <= TOLERANCE, name
         assert abs(reward - sum(terms.values())) <= TOLERANCE

@@ -62,6 +62,7 @@ reward_joint_weight: 0.25                # 1, w_joint of w_joint * exp(-|e_delta
 reward_joint_scale_deg: 5.0              # deg, s_joint
 reward_effort_weight: 0.05               # 1, w_effort of -w_effort * mean(((u - u_hover) / span)^2)
 reward_action_rate_weight: 0.05          # 1, w_rate of -w_rate * mean((a_t - a_t-1)^2) / 4
+reward_action_size_weight: 0.0           # 1, w_size of -w_size * mean(a_t^2): the residual's size in residual mode
 reward_alive_bonus: 0.1                  # 1, per policy step
 reward_termination_penalty: 0.0          # 1, subtracted on a terminating step
 # --- termination (true state)

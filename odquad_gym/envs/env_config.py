@@ -114,6 +114,7 @@ COMMON_SCHEMA: dict[str, Validator] = {
     "reward_joint_scale_deg": number(0.0, 90.0, low_open=True),
     "reward_effort_weight": number(0.0, 100.0),
     "reward_action_rate_weight": number(0.0, 100.0),
+    "reward_action_size_weight": number(0.0, 100.0),
     "reward_alive_bonus": number(0.0, 100.0),
     "reward_termination_penalty": number(0.0, 1e4),
     # termination

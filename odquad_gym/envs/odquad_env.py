@@ -129,6 +129,7 @@ class ODQuadEnv(gym.Env):
     joint        w_joint * exp(-|delta_ref - delta| / s_joint)        0.25 (s 5 deg)
     effort       -w_effort * mean(((u - u_hover) / span)^2)           0 ... -0.05
     action_rate  -w_rate * mean((a_t - a_t-1)^2) / 4                  0 ... -0.05
+    action_size  -w_size * mean(a_t^2), the action's (residual's) size  0 (w_size 0)
     alive        alive_bonus                                          0.1
     termination  -termination_penalty on a terminating step           0
     ===========  ===================================================  ===========

@@ -7,6 +7,7 @@ Reward at policy step t (every term bounded; weights and scales are config keys)
     joint       = w_joint * exp(-|e_delta| / s_joint)           in [0, w_joint]
     effort      = -w_effort * mean_i(((u_i - u_hover,i) / span_i)^2)   in [-w_effort, 0]
     action_rate = -w_rate * mean_i((a_t,i - a_t-1,i)^2) / 4     in [-w_rate, 0]
+    action_size = -w_size * mean_i(a_t,i^2)                     in [-w_size, 0]
     alive       = alive_bonus                                   (every step, also the last)
     termination = -termination_penalty if terminated else 0
 
@@ -14,6 +15,11 @@ e_p = p_d - p (m), e_att = wrap(phi_d - phi) (rad), e_delta = delta_ref - delta 
 delta_ref the controller's filtered joint reference), u the applied command averaged
 over the policy period, u_hover = [hover thrust x4, 0, 0], span = [max_thrust x4,
 max_joint_torque x2]. ``reward == sum(terms.values())`` exactly (same order).
+
+``action_size`` (weight 0 by default) is the size of the action itself: in residual mode
+the size of the correction, so a weight > 0 pulls the residual to zero wherever the
+controller needs no correction (a nominal plant) while a correction that pays off in
+tracking is kept (docs/results.md, "a residual that does no harm").
 """
 
 from __future__ import annotations
@@ -38,7 +44,7 @@ class TrueErrors:
     collision: bool = False  # a vehicle collision geom touches the ground or the table
 
 
-REWARD_TERMS = ("position", "attitude", "joint", "effort", "action_rate", "alive", "termination")
+REWARD_TERMS = ("position", "attitude", "joint", "effort", "action_rate", "action_size", "alive", "termination")
 
 
 class RewardFunction:
@@ -51,6 +57,7 @@ class RewardFunction:
         self.s_joint = np.radians(config["reward_joint_scale_deg"])
         self.w_effort = config["reward_effort_weight"]
         self.w_rate = config["reward_action_rate_weight"]
+        self.w_size = config["reward_action_size_weight"]
         self.alive = config["reward_alive_bonus"]
         self.termination_penalty = config["reward_termination_penalty"]
         self.hover = params.hover_command
@@ -72,6 +79,7 @@ class RewardFunction:
             "joint": float(self.w_joint * np.exp(-_norm(errors.joint) / self.s_joint)),
             "effort": float(-self.w_effort * min(effort, 1.0)) if np.isfinite(effort) else float(-self.w_effort),
             "action_rate": float(-self.w_rate * rate),
+            "action_size": float(-self.w_size * np.mean(action**2)),
             "alive": float(self.alive),
             "termination": float(-self.termination_penalty) if terminated else 0.0,
         }

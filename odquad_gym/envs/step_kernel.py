@@ -42,7 +42,8 @@ STEP_CONSTANTS = Layout("step constants", [
     Field("POSITION_WEIGHT"), Field("POSITION_SCALE", doc="m"),
     Field("ATTITUDE_WEIGHT"), Field("ATTITUDE_SCALE", doc="rad"),
     Field("JOINT_WEIGHT"), Field("JOINT_SCALE", doc="rad"),
-    Field("EFFORT_WEIGHT"), Field("RATE_WEIGHT"), Field("ALIVE_BONUS"), Field("TERMINATION_PENALTY"),
+    Field("EFFORT_WEIGHT"), Field("RATE_WEIGHT"), Field("SIZE_WEIGHT"), Field("ALIVE_BONUS"),
+    Field("TERMINATION_PENALTY"),
     Field("HOVER", 6, "hover command"), Field("SPAN", 6, "largest magnitude of each actuator"),
     Field("COMMAND_LOW", 6), Field("COMMAND_WIDTH", 6),
     Field("MIN_HEIGHT", doc="m"), Field("TERMINATE_ON_COLLISION"),
@@ -52,6 +53,9 @@ C = STEP_CONSTANTS.at
 
 # observation block offsets of the v0 layout (the kernel writes the blocks by name)
 O = Layout("observation", [Field(name.upper(), size) for name, size, *_ in V0_BLOCKS]).at
+
+# reward term offsets, in REWARD_TERMS order (the kernel writes the terms by name)
+T = Layout("reward terms", [Field(name.upper()) for name in REWARD_TERMS]).at
 
 # errors row: position (3), attitude (3), joint (2), height, finite
 ERRORS = Layout("errors", [Field("POSITION", 3), Field("ATTITUDE", 3), Field("JOINT", 2), Field("HEIGHT"),
@@ -70,6 +74,7 @@ def step_constants(config: dict, params: ODQuadParams, layout, lower: np.ndarray
         "ATTITUDE_SCALE": np.radians(config["reward_attitude_scale_deg"]),
         "JOINT_WEIGHT": config["reward_joint_weight"], "JOINT_SCALE": np.radians(config["reward_joint_scale_deg"]),
         "EFFORT_WEIGHT": config["reward_effort_weight"], "RATE_WEIGHT": config["reward_action_rate_weight"],
+        "SIZE_WEIGHT": config["reward_action_size_weight"],
         "ALIVE_BONUS": config["reward_alive_bonus"], "TERMINATION_PENALTY": config["reward_termination_penalty"],
         "HOVER": params.hover_command, "SPAN": params.actuator_upper,
         "COMMAND_LOW": lower, "COMMAND_WIDTH": upper - lower,
@@ -159,6 +164,7 @@ def _finish_one(qpos, qvel, state, held, steps, failed, reference, ahead, action
     # --- reward terms (reward.RewardFunction.terms), in REWARD_TERMS order
     effort = 0.0
     rate = 0.0
+    size = 0.0
     for i in range(6):
         mean_applied = state[S.APPLIED_SUM + i] - (state[S.APPLIED + i] if failed else 0.0)
         mean_applied = mean_applied / steps if steps > 0 else held[H.APPLIED + i]
@@ -166,15 +172,17 @@ def _finish_one(qpos, qvel, state, held, steps, failed, reference, ahead, action
         effort += normalized * normalized
         change = action[i] - held[H.PREVIOUS_ACTION + i]
         rate += change * change
+        size += action[i] * action[i]
     effort /= 6.0
     rate = rate / 6.0 / 4.0
-    terms[0] = k[C.POSITION_WEIGHT] * exp(-position / k[C.POSITION_SCALE])
-    terms[1] = k[C.ATTITUDE_WEIGHT] * exp(-attitude / k[C.ATTITUDE_SCALE])
-    terms[2] = k[C.JOINT_WEIGHT] * exp(-joint / k[C.JOINT_SCALE])
-    terms[3] = -k[C.EFFORT_WEIGHT] * min(effort, 1.0) if isfinite(effort) else -k[C.EFFORT_WEIGHT]
-    terms[4] = -k[C.RATE_WEIGHT] * rate
-    terms[5] = k[C.ALIVE_BONUS]
-    terms[6] = -k[C.TERMINATION_PENALTY] if code != REASON_NONE else 0.0
+    terms[T.POSITION] = k[C.POSITION_WEIGHT] * exp(-position / k[C.POSITION_SCALE])
+    terms[T.ATTITUDE] = k[C.ATTITUDE_WEIGHT] * exp(-attitude / k[C.ATTITUDE_SCALE])
+    terms[T.JOINT] = k[C.JOINT_WEIGHT] * exp(-joint / k[C.JOINT_SCALE])
+    terms[T.EFFORT] = -k[C.EFFORT_WEIGHT] * min(effort, 1.0) if isfinite(effort) else -k[C.EFFORT_WEIGHT]
+    terms[T.ACTION_RATE] = -k[C.RATE_WEIGHT] * rate
+    terms[T.ACTION_SIZE] = -k[C.SIZE_WEIGHT] * (size / 6.0)
+    terms[T.ALIVE] = k[C.ALIVE_BONUS]
+    terms[T.TERMINATION] = -k[C.TERMINATION_PENALTY] if code != REASON_NONE else 0.0
     for i in range(6):
         held[H.PREVIOUS_ACTION + i] = action[i]
 
@@ -245,4 +253,4 @@ def finish_steps(qpos, qvel, state, held, steps, failed, ran, references, ahead,
         rewards[e] = reward
 
 
-assert len(REWARD_TERMS) == 7 and TERMINATION_REASONS[:2] == ("plant_instability", "non_finite_state")
+assert TERMINATION_REASONS[:2] == ("plant_instability", "non_finite_state")
