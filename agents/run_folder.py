@@ -10,8 +10,10 @@ finds the newest complete save. A symbolic link anywhere in the folder is refuse
 
 from __future__ import annotations
 
+import datetime as _dt
 import io
 import json
+import math
 import os
 import pickle
 import platform
@@ -19,7 +21,7 @@ import re
 import tempfile
 import zipfile
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -28,9 +30,9 @@ import numpy as np
 import odquad_gym
 from odquad_gym.config import quote, read_json
 
-from .config import MAX_ARTIFACT_BYTES
+from .config import MAX_ARTIFACT_BYTES, env_kwargs
 from .errors import IncompatibleRunError, IncompleteSaveError, RunFolderBusyError, RunFolderError
-from .ppo import STATS_KEYS, apply_stats, build_policy, normalized, stats_arrays, update_count
+from .ppo import STATS_KEYS, apply_stats, build_policy, make_env, normalized, stats_arrays
 
 MODEL_FILE, VECNORMALIZE_FILE, POLICY_FILE, STATS_FILE = "model.zip", "vecnormalize.pkl", "policy.pt", "vecnormalize.npz"
 BEST_PREFIX = "best_"
@@ -45,6 +47,16 @@ MAX_MANIFEST_BYTES = 1 << 20  # run.json grows by a session per resume, a few KB
 MAX_HISTORY_BYTES = 16 << 20  # eval.json grows by ~50 bytes per evaluation
 UMASK = os.umask(0o022)
 os.umask(UMASK)
+
+
+def now() -> str:
+    """The local time with its offset, to the second: the timestamps of run.json and sweep.json."""
+    return _dt.datetime.now().astimezone().isoformat(timespec="seconds")
+
+
+def is_number(value: Any) -> bool:
+    """A finite int or float of JSON (a bool is no number)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 # ------------------------------------------------------------------ writing
@@ -112,7 +124,8 @@ def save_artifacts(model, folder: str | os.PathLike, prefix: str = "", sb3: bool
     import torch
 
     paths, steps = artifact_paths(folder, prefix), int(model.num_timesteps)
-    state = {"format": ARTIFACT_FORMAT, "num_timesteps": steps, "n_updates": update_count(model),
+    # _n_updates: TensorBoard's train/n_updates, which SB3 keeps private (no getter, no setter)
+    state = {"format": ARTIFACT_FORMAT, "num_timesteps": steps, "n_updates": int(model._n_updates),
              "policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict()}
     atomic_write(paths["policy"], lambda handle: torch.save(state, handle))
     vec_normalize = model.get_vec_normalize_env()
@@ -140,36 +153,31 @@ def _write_pid(descriptor: int) -> None:
     os.pwrite(descriptor, f"{os.getpid()}\n".encode(), 0)
 
 
-def _file_lock(folder: str | os.PathLike, **kwargs):
-    from filelock import FileLock
+def lock_folder(folder: str | os.PathLike, name: str = LOCK_FILE, busy: str = "") -> Any:
+    """The folder's lock file ``name`` (filelock's ``flock``), acquired, the holder's pid in it. RunFolderBusyError
+    if another process (or lock) holds it: ``busy`` says so, else the run folder's message. The kernel releases
+    it when the process ends, ``kill -9`` included."""
+    from filelock import FileLock, Timeout
 
-    return FileLock(Path(folder) / LOCK_FILE, timeout=0, preserve_lock_file=True, **kwargs)
-
-
-def lock_folder(folder: str | os.PathLike):
-    """The folder's ``.lock`` (filelock's ``flock``), acquired, the holder's pid in it; RunFolderBusyError if
-    another process (or lock) holds it. The kernel releases it when the process ends, ``kill -9`` included."""
-    from filelock import Timeout
-
-    lock = _file_lock(folder, on_acquired=_write_pid)
+    lock = FileLock(Path(folder) / name, timeout=0, preserve_lock_file=True, on_acquired=_write_pid)
     try:
         lock.acquire()
     except Timeout:
-        owner = (Path(folder) / LOCK_FILE).read_text(errors="replace").strip()[:32] or "?"
-        raise RunFolderBusyError(f"run folder {str(folder)!r} is in use by another train.py (pid {owner}); wait for "
-                                 "it to finish or stop it (Ctrl-C saves it), then --resume") from None
+        owner = (Path(folder) / name).read_text(errors="replace").strip()[:32] or "?"
+        raise RunFolderBusyError(busy or f"run folder {str(folder)!r} is in use by another train.py (pid {owner}); "
+                                 "wait for it to finish or stop it (Ctrl-C saves it), then --resume") from None
     except OSError as error:  # O_NOFOLLOW: a link
-        raise RunFolderError(f"run folder {str(folder)!r}: {LOCK_FILE} cannot be opened ({error.strerror})") from None
+        raise RunFolderError(f"run folder {str(folder)!r}: {name} cannot be opened ({error.strerror})") from None
     return lock
 
 
 def is_locked(folder: str | os.PathLike) -> bool:
     """Whether a process holds ``folder``'s lock now (a train.py runs in it)."""
-    from filelock import Timeout
+    from filelock import FileLock, Timeout
 
     if not (Path(folder) / LOCK_FILE).is_file():
         return False
-    lock = _file_lock(folder)
+    lock = FileLock(Path(folder) / LOCK_FILE, timeout=0, preserve_lock_file=True)  # a probe: writes no pid
     try:
         lock.acquire()
     except Timeout:
@@ -406,6 +414,17 @@ MANIFEST_TYPES: dict[str, tuple[tuple[type, ...], bool]] = {
 JSON_NAMES = {"dict": "object", "list": "array", "str": "string", "NoneType": "null"}
 
 
+def read_json_file(path: Path, limit: int, where: str, kind: type = dict) -> Any:
+    """The JSON of ``path`` (at most ``limit`` bytes), a ``kind`` (dict or list); RunFolderError if it is not."""
+    try:
+        value = read_json(path, path.name, limit)
+    except ValueError as error:  # JSON, nesting, size, encoding
+        raise RunFolderError(f"{where}: {path.name} is corrupt ({quote(str(error))})") from None
+    if not isinstance(value, kind):
+        raise RunFolderError(f"{where}: {path.name} is corrupt (not a JSON {JSON_NAMES[kind.__name__]})")
+    return value
+
+
 def read_manifest(folder: str | os.PathLike) -> dict[str, Any]:
     folder = Path(folder)
     where = f"run folder {str(folder)!r}"
@@ -416,12 +435,7 @@ def read_manifest(folder: str | os.PathLike) -> dict[str, Any]:
         raise RunFolderError(f"{where}: {MANIFEST_FILE} is a symbolic link")
     if not path.is_file():
         raise RunFolderError(f"{where} has no {MANIFEST_FILE}: not a train.py run folder")
-    try:
-        manifest = read_json(path, MANIFEST_FILE, MAX_MANIFEST_BYTES)
-    except ValueError as error:  # JSON, nesting, size, encoding
-        raise RunFolderError(f"{where}: {MANIFEST_FILE} is corrupt ({quote(str(error))})") from None
-    if not isinstance(manifest, dict):
-        raise RunFolderError(f"{where}: {MANIFEST_FILE} is corrupt (not a JSON object)")
+    manifest = read_json_file(path, MAX_MANIFEST_BYTES, where)
     if missing := [key for key, (_, required) in MANIFEST_TYPES.items() if required and key not in manifest]:
         raise RunFolderError(f"{where}: {MANIFEST_FILE} lacks {missing}")
     if manifest["format"] != MANIFEST_FORMAT:
@@ -444,18 +458,13 @@ def read_eval_history(folder: str | os.PathLike) -> list[dict[str, Any]]:
     path = Path(folder) / EVAL_FILE
     if not path.exists():
         return []
-    where = f"run folder {str(folder)!r}: {EVAL_FILE}"
-    try:
-        history = read_json(path, EVAL_FILE, MAX_HISTORY_BYTES)
-    except ValueError as error:
-        raise RunFolderError(f"{where} is corrupt ({quote(str(error))})") from None
-    if not isinstance(history, list):
-        raise RunFolderError(f"{where} is corrupt (not a JSON array)")
+    history = read_json_file(path, MAX_HISTORY_BYTES, f"run folder {str(folder)!r}", list)
     for entry in history:
         if (not isinstance(entry, dict) or type(entry.get("timesteps")) is not int
                 or not isinstance(entry.get("mean_return"), (int, float, type(None)))
                 or isinstance(entry.get("mean_return"), bool)):
-            raise RunFolderError(f"{where} is corrupt (entry {quote(entry)}: expected timesteps and mean_return)")
+            raise RunFolderError(f"run folder {str(folder)!r}: {EVAL_FILE} is corrupt (entry {quote(entry)}: expected "
+                                 "timesteps and mean_return)")
     return history
 
 
@@ -511,19 +520,47 @@ def check_config_matches(config: Mapping[str, Any], manifest: Mapping[str, Any],
 # ------------------------------------------------------------------ loading a policy
 @dataclass
 class LoadedRun:
-    """A policy ready to evaluate: the SB3 policy, its frozen VecNormalize (or None), the manifest."""
+    """A policy ready to fly: ``run(obs) -> action`` (deterministic, on raw env observations), its SB3 policy and
+    frozen VecNormalize (or None), the manifest, the env it was trained on, the warnings of its loading."""
 
     path: Path
     name: str
     manifest: dict[str, Any]
     model: Any
     vec_normalize: Any
+    warnings: list[str] = field(default_factory=list)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         """SB3-style predict on *raw* env observations (the saved statistics are applied here)."""
         if self.vec_normalize is not None:
             observation = self.vec_normalize.normalize_obs(np.asarray(observation, dtype=np.float32))
         return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+
+    def __call__(self, observation: np.ndarray) -> np.ndarray:
+        return self.predict(observation, deterministic=True)[0]
+
+    @property
+    def gym_id(self) -> str:
+        """The registered id the policy flies (its task in its action mode)."""
+        return odquad_gym.env_id_for_mode(self.manifest["env_id"], self.manifest["action_mode"])
+
+    @property
+    def gym_kwargs(self) -> dict:
+        """The ``gym.make`` keywords of its env: the action mode, the overrides and the time limit it was trained with."""
+        return env_kwargs(*env_settings(self.manifest))
+
+    def make_env(self, **overrides):
+        """``gym.make`` of the env the policy was trained on; ``overrides`` change its config keys."""
+        action_mode, trained, steps = env_settings(self.manifest)
+        return make_env(self.manifest["env_id"], action_mode, {**trained, **overrides}, steps)
+
+    def __repr__(self) -> str:
+        return f"LoadedRun({str(self.path)!r}, {self.manifest['env_id']}, {self.manifest['action_mode']})"
+
+
+def env_settings(manifest: Mapping[str, Any]) -> tuple[str, dict, int | None]:
+    """The action mode, env overrides and time limit a run was trained with."""
+    return manifest["action_mode"], dict(manifest.get("env_overrides") or {}), manifest.get("max_episode_steps")
 
 
 def load_run(folder: str | os.PathLike, env, env_id: str, best: bool = False,
@@ -564,4 +601,5 @@ def load_run(folder: str | os.PathLike, env, env_id: str, best: bool = False,
     if needs_stats:
         vec_normalize = normalized(config, DummyVecEnv([lambda: env]), training=False)
         apply_stats(vec_normalize, state.stats, where)
-    return LoadedRun(folder, folder.name + ("[best]" if best else ""), manifest, policy, vec_normalize), warnings
+    run = LoadedRun(folder, folder.name + ("[best]" if best else ""), manifest, policy, vec_normalize, warnings)
+    return run, warnings

@@ -60,6 +60,22 @@ class Estimate:
         return {"value": float(self.value), "ci_low": float(self.low), "ci_high": float(self.high)}
 
 
+def _resample(rng: np.random.Generator, matrix: np.ndarray, count: int) -> np.ndarray:
+    """``count`` replicates of ``matrix`` (runs, tasks), each task's runs resampled on their own: (count, runs, tasks)."""
+    runs, tasks = matrix.shape
+    return matrix[rng.integers(0, runs, size=(count, runs, tasks)), np.arange(tasks)]
+
+
+def _percentile_interval(replicates: Callable[[np.random.Generator, int], np.ndarray], values_per_replicate: int,
+                         reps: int, size: float, seed: int) -> tuple[float, float]:
+    """The percentile interval of ``reps`` bootstrap replicates, drawn in blocks of bounded memory."""
+    rng = np.random.default_rng(seed)
+    block = max(1, BLOCK_VALUES // values_per_replicate)
+    values = np.concatenate([replicates(rng, min(block, reps - start)) for start in range(0, reps, block)])
+    low, high = np.quantile(values, [(1.0 - size) / 2.0, (1.0 + size) / 2.0])
+    return float(low), float(high)
+
+
 def stratified_bootstrap_ci(scores, aggregate: str = "iqm", reps: int = BOOTSTRAP_REPS, size: float = CI_SIZE,
                             seed: int = 0) -> Estimate:
     """The aggregate of ``scores`` (runs, tasks) and its stratified-bootstrap percentile interval."""
@@ -71,19 +87,11 @@ def stratified_bootstrap_ci(scores, aggregate: str = "iqm", reps: int = BOOTSTRA
     if reps < 1:
         raise ValueError(f"reps: {reps} must be >= 1")
     function = AGGREGATES[aggregate]
-    runs, tasks = matrix.shape
-    rng = np.random.default_rng(seed)
-    columns = np.arange(tasks)
-    block = max(1, BLOCK_VALUES // matrix.size)
-    replicates = []
-    for start in range(0, reps, block):
-        count = min(block, reps - start)
-        rows = rng.integers(0, runs, size=(count, runs, tasks))  # each task's runs resampled on their own
-        resampled = matrix[rows, columns]  # (count, runs, tasks)
-        replicates.append(function(resampled.reshape(count, -1), axis=1))
-    values = np.concatenate(replicates)
-    low, high = np.quantile(values, [(1.0 - size) / 2.0, (1.0 + size) / 2.0])
-    return Estimate(float(function(matrix)), float(low), float(high))
+
+    def replicates(rng: np.random.Generator, count: int) -> np.ndarray:
+        return function(_resample(rng, matrix, count).reshape(count, -1), axis=1)
+
+    return Estimate(float(function(matrix)), *_percentile_interval(replicates, matrix.size, reps, size, seed))
 
 
 def _pair(x, y, lower_is_better: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -105,20 +113,14 @@ def probability_of_improvement_ci(x, y, lower_is_better: bool = False, reps: int
                                   size: float = CI_SIZE, seed: int = 0) -> Estimate:
     """:func:`probability_of_improvement` and its interval, both ``x``'s and ``y``'s runs resampled per task."""
     a, b = _pair(x, y, lower_is_better)
-    rng = np.random.default_rng(seed)
-    columns = np.arange(a.shape[1])
-    pair = a.shape[0] * b.shape[0] * a.shape[1]
-    block = max(1, BLOCK_VALUES // pair)
-    replicates = []
-    for start in range(0, reps, block):
-        count = min(block, reps - start)
-        ra = a[rng.integers(0, a.shape[0], size=(count, a.shape[0], a.shape[1])), columns]
-        rb = b[rng.integers(0, b.shape[0], size=(count, b.shape[0], b.shape[1])), columns]
+
+    def replicates(rng: np.random.Generator, count: int) -> np.ndarray:
+        ra, rb = _resample(rng, a, count), _resample(rng, b, count)
         wins = (ra[:, :, None, :] > rb[:, None, :, :]) + 0.5 * (ra[:, :, None, :] == rb[:, None, :, :])
-        replicates.append(wins.mean(axis=(1, 2, 3)))
-    values = np.concatenate(replicates)
-    low, high = np.quantile(values, [(1.0 - size) / 2.0, (1.0 + size) / 2.0])
-    return Estimate(probability_of_improvement(a, b), float(low), float(high))  # a, b already signed
+        return wins.mean(axis=(1, 2, 3))
+
+    interval = _percentile_interval(replicates, a.shape[0] * b.shape[0] * a.shape[1], reps, size, seed)
+    return Estimate(probability_of_improvement(a, b), *interval)  # a, b already signed
 
 
 def paired_percent_difference(policy, reference) -> np.ndarray:
