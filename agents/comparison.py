@@ -16,6 +16,7 @@ first run's training config (``reward="run"``) or the env's defaults (``"env"``)
 
 from __future__ import annotations
 
+import contextlib
 import io
 import sys
 import textwrap
@@ -293,12 +294,9 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
         if plant(own) != trained:
             messages.append(f"{path}: trained on other env overrides than {runs[0]}; the controller rows fly "
                             f"{runs[0]}'s ({quote(trained)})")
-        env = make_env(env_id, manifest["action_mode"], {**own, **shared}, max_episode_steps)
-        try:
+        with make_env(env_id, manifest["action_mode"], {**own, **shared}, max_episode_steps) as env:
             check_skip(env, skip_seconds)
             loaded, warnings = rf.load_run(path, env, env_id, best=best, trust_pickle=trust_pickle)
-        finally:
-            env.close()
         messages += warnings
         name = loaded.name
         while name in names:
@@ -306,12 +304,9 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
         names.add(name)
         specs.append(AgentSpec(name, "policy", manifest["action_mode"], {**own, **shared}, loaded, loaded))
     for spec in (spec for spec in specs if spec.kind == "analytic"):
-        env = make_env(env_id, spec.action_mode, spec.overrides, max_episode_steps)
-        try:
+        with make_env(env_id, spec.action_mode, spec.overrides, max_episode_steps) as env:
             check_skip(env, skip_seconds)
             spec.agent = BaselineAgent.from_env(env)
-        finally:
-            env.close()
     for message in messages:
         print(f"warning: {message}", file=sys.stderr)
 
@@ -321,12 +316,9 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
     for spec in specs:
         start = time.perf_counter()
         # as many envs as make the rounds even
-        vector = make_vector(env_id, spec.action_mode, spec.overrides, max_episode_steps,
-                             -(-episodes // -(-episodes // batch)), AutoresetMode.DISABLED)
-        try:
+        with contextlib.closing(make_vector(env_id, spec.action_mode, spec.overrides, max_episode_steps,
+                                            -(-episodes // -(-episodes // batch)), AutoresetMode.DISABLED)) as vector:
             results[spec.name] = evaluate_agent(vector, spec.agent, episodes, seed, skip_seconds)
-        finally:
-            vector.close()
         timings[spec.name] = time.perf_counter() - start
 
     summaries = {name: summarize(r) for name, r in results.items()}

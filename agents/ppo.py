@@ -202,10 +202,6 @@ def restore_ppo(config: Mapping[str, Any], env, state, seed: int, tensorboard_lo
         raise IncompatibleRunError(f"{state.where}: the saved weights do not fit the config's policy "
                                    f"({' '.join(str(error).split())[:200]})") from None
     model.num_timesteps = state.num_timesteps
-    model._n_updates = state.n_updates  # SB3 has no public setter of its update counter (see update_count)
+    model._n_updates = state.n_updates  # SB3 has no public setter of its update counter
     return model
 
-
-def update_count(model) -> int:
-    """PPO's gradient-update counter (TensorBoard's train/n_updates); SB3 keeps it private and has no getter."""
-    return int(model._n_updates)

@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from odquad_gym.cli import ArgumentParser, fail, output_dir
-from odquad_gym.config import check_keys, did_you_mean, integer, load_yaml, number, optional, quote, read_json
+from odquad_gym.config import check_keys, did_you_mean, integer, load_yaml, number, optional, quote
 
 from . import run_folder as rf
 from .config import MAX_SEED, MAX_TIMESTEPS, SCHEMA, dump_config, load_config, validate_config
@@ -276,10 +276,6 @@ def _one_line(text: Any) -> str:
     return " ".join(str(text).split())[:MAX_ERROR_CHARS]
 
 
-def _now() -> str:
-    return _dt.datetime.now().astimezone().isoformat(timespec="seconds")
-
-
 # ------------------------------------------------------------------ the index
 class SweepIndex:
     """``sweep.json``, written atomically at every change (the driver is its only writer)."""
@@ -289,7 +285,7 @@ class SweepIndex:
         self.data: dict[str, Any] = {
             "format": SWEEP_FORMAT, "sweep_file": str(sweep.path), "base_config": str(sweep.base_config),
             "output": str(sweep.output), "seeds": sweep.seeds, "total_timesteps": sweep.total_timesteps,
-            "cpus_per_trial": sweep.cpus_per_trial, "ray_address": address, "started": _now(), "updated": _now(),
+            "cpus_per_trial": sweep.cpus_per_trial, "ray_address": address, "started": rf.now(), "updated": rf.now(),
             "configs": {name: {"overrides": overrides, "config_file": f"{CONFIGS_DIR}/{name}.yaml"}
                         for name, overrides in sweep.configs.items()},
             "trials": {t.name: {"config": t.config, "seed": t.seed, "overrides": t.overrides, "status": PENDING,
@@ -301,7 +297,7 @@ class SweepIndex:
         counts: dict[str, int] = {}
         for entry in self.data["trials"].values():
             counts[entry["status"]] = counts.get(entry["status"], 0) + 1
-        self.data.update(updated=_now(), counts=counts)
+        self.data.update(updated=rf.now(), counts=counts)
         rf.atomic_write_json(self.path, self.data)
 
 
@@ -311,11 +307,8 @@ def read_index(folder: str | os.PathLike) -> dict[str, Any]:
     where = f"sweep folder {str(folder)!r}"
     if not (folder / SWEEP_FILE).is_file():
         raise ValueError(f"{where} has no {SWEEP_FILE}: not a sweep folder (python -m agents.sweep writes it)")
-    try:
-        data = read_json(folder / SWEEP_FILE, SWEEP_FILE, rf.MAX_MANIFEST_BYTES * 16)
-    except ValueError as error:
-        raise ValueError(f"{where}: {SWEEP_FILE} is corrupt ({quote(str(error))})") from None
-    if not isinstance(data, dict) or data.get("format") != SWEEP_FORMAT or not isinstance(data.get("trials"), dict):
+    data = rf.read_json_file(folder / SWEEP_FILE, rf.MAX_MANIFEST_BYTES * 16, where)
+    if data.get("format") != SWEEP_FORMAT or not isinstance(data.get("trials"), dict):
         raise ValueError(f"{where}: {SWEEP_FILE} is not a sweep index of format {SWEEP_FORMAT}")
     # a config name is a file name (configs/<config>.yaml, evaluation/<config>/), a run_dir a folder below
     for name, entry in data["trials"].items():
@@ -387,24 +380,6 @@ def check_output(output: Path) -> None:
                          "only into a new folder, an empty one or its own")
 
 
-@contextlib.contextmanager
-def sweep_lock(output: Path):
-    """The sweep folder's lock (``.sweep.lock``), held by the driver for the whole sweep."""
-    from filelock import FileLock, Timeout
-
-    output.mkdir(parents=True, exist_ok=True)
-    lock = FileLock(output / LOCK_FILE, timeout=0)
-    try:
-        lock.acquire()
-    except Timeout:
-        raise ValueError(f"sweep folder {str(output)!r} is in use by another agents.sweep; wait for it to finish or "
-                         "stop it (Ctrl-C), then run the sweep again") from None
-    try:
-        yield
-    finally:
-        lock.release()
-
-
 def run_sweep(sweep: Sweep | str | os.PathLike, address: str | None = None, output: str | os.PathLike | None = None,
               verbose: int = 1) -> SweepResult:
     """Run every trial not yet finished; returns the index (also in ``<output>/sweep.json``)."""
@@ -424,10 +399,14 @@ def run_sweep(sweep: Sweep | str | os.PathLike, address: str | None = None, outp
         if todo and sweep.cpus_per_trial > (cpus := float(ray.cluster_resources().get("CPU", 0.0))):
             raise ValueError(f"cpus_per_trial: {sweep.cpus_per_trial:g} is more than the {cpus:g} CPUs of the Ray "
                              "cluster: no trial could ever start")
-        with sweep_lock(sweep.output):
-            # under the lock: what another sweep may have done since the checks
+        sweep.output.mkdir(parents=True, exist_ok=True)
+        lock = rf.lock_folder(sweep.output, LOCK_FILE, f"sweep folder {str(sweep.output)!r} is in use by another "
+                              "agents.sweep; wait for it to finish or stop it (Ctrl-C), then run the sweep again")
+        try:  # under the lock: what another sweep may have done since the checks
             states = {t.name: trial_state(t, sweep.resolved[t.config]) for t in sweep.trials}
             return _run_locked(sweep, address, states, verbose)
+        finally:
+            lock.release()
     finally:
         if started:
             ray.shutdown()
@@ -463,7 +442,7 @@ def _run_locked(sweep: Sweep, address: str | None, states: Mapping[str, str], ve
                                   storage_path=str(sweep.output / RAY_DIR), verbose=verbose,
                                   failure_config=tune.FailureConfig(max_failures=0, fail_fast=False)))
     for trial in todo:
-        trials[trial.name].update(status=RUNNING, started=_now(), skipped=False)
+        trials[trial.name].update(status=RUNNING, started=rf.now(), skipped=False)
     index.write()
     interrupted = False
     try:
@@ -473,7 +452,7 @@ def _run_locked(sweep: Sweep, address: str | None, states: Mapping[str, str], ve
                 entry.update(status=FAILED, error=metrics.get("error") or _one_line(result.error))
             elif metrics.get("status") in (FINISHED, INTERRUPTED):
                 entry.update(status=metrics["status"], metrics={k: metrics[k] for k in METRIC_KEYS if k in metrics})
-            entry["ended"] = _now()
+            entry["ended"] = rf.now()
     except KeyboardInterrupt:  # a second Ctrl-C (Tune itself ends the run on the first)
         interrupted = True
     finally:

@@ -88,13 +88,9 @@ def aggregate_config(comparison: Mapping[str, Any], policy_names: list[str], rep
     return row
 
 
-def _finite(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and bool(np.isfinite(value))
-
-
 def _cell(estimate: Mapping[str, float] | None, decimals: int, unit: str = "", markdown: bool = False) -> str:
     """``value [low, high] unit``; a dash for none or NaN (a JSON file may hold NaN): never "nan" in a table."""
-    if estimate is None or not all(_finite(estimate[k]) for k in ("value", "ci_low", "ci_high")):
+    if estimate is None or not all(rf.is_number(estimate[k]) for k in ("value", "ci_low", "ci_high")):
         return "–" if markdown else "-"
     sign = "+" if unit == "%" else ""
     value, low, high = (f"{estimate[k]:{sign}.{decimals}f}" for k in ("value", "ci_low", "ci_high"))
@@ -130,7 +126,7 @@ def markdown_rows(label: str, result: Mapping[str, Any]) -> list[str]:
         return _cell(estimate, decimals, unit, markdown=True)
 
     def plain(value: float | None, decimals: int) -> str:
-        return f"{value:.{decimals}f}" if _finite(value) else "–"
+        return f"{value:.{decimals}f}" if rf.is_number(value) else "–"
 
     return [f"| {markdown_cell(label)} / {markdown_cell(name)} | {markdown_cell(row['seeds'])} × "
             f"{markdown_cell(row['episodes'])} | {cell(row['success'], 0)} ({plain(row.get('analytic_success'), 0)}) "

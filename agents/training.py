@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import datetime as _dt
 import math
 import os
 import re
@@ -54,10 +53,6 @@ class TrainResult:
     @property
     def exit_code(self) -> int:
         return 128 + self.signal if self.signal else 0
-
-
-def _now() -> str:
-    return _dt.datetime.now().astimezone().isoformat(timespec="seconds")
 
 
 class Terminated(KeyboardInterrupt):
@@ -158,22 +153,21 @@ def _callbacks():
 
         def __init__(self, run: RunFolder, freq: int, seconds: float) -> None:
             super().__init__()
-            self.run, self.freq, self.seconds, self.saved = run, freq, seconds, False
-            self.next_at, self.last_save = 0, time.monotonic()
+            self.run, self.freq, self.seconds, self.saved, self.period, self.last_save = run, freq, seconds, False, 0, 0.0
+
+        def _period(self) -> int:
+            """How many multiples of ``freq`` the run's step counter has passed (a resume keeps the same points)."""
+            return self.num_timesteps // self.freq if self.freq else 0
 
         def _on_training_start(self) -> None:
-            self.next_at = (self.num_timesteps // self.freq + 1) * self.freq if self.freq else None
-            self.last_save = time.monotonic()
+            self.period, self.last_save = self._period(), time.monotonic()
 
         def _save(self) -> None:
             self.run.checkpoint(self.model)
-            if self.freq:
-                self.next_at = (self.num_timesteps // self.freq + 1) * self.freq
-            self.last_save, self.saved = time.monotonic(), True
+            self.period, self.last_save, self.saved = self._period(), time.monotonic(), True
 
         def _on_step(self) -> bool:
-            if (self.next_at is not None and self.num_timesteps >= self.next_at) or (
-                    self.seconds > 0 and time.monotonic() - self.last_save >= self.seconds):
+            if self._period() > self.period or (self.seconds > 0 and time.monotonic() - self.last_save >= self.seconds):
                 self._save()
             return True
 
@@ -199,7 +193,7 @@ def _callbacks():
             self.metrics, best = TaskMetrics(), self.best_mean_reward
             result = super()._on_step()  # SB3 saves best_model.zip itself
             if self.best_mean_reward > best:
-                rf.save_artifacts(self.model, self.run.path, rf.BEST_PREFIX, sb3=("pickle",))
+                rf.save_artifacts(self.model, self.run.path, rf.BEST_PREFIX)
                 self.run.record_best(self.num_timesteps, self.best_mean_reward)
             self.run.record_eval(self.num_timesteps, self.last_mean_reward, self.metrics.summary())
             return result
@@ -211,10 +205,6 @@ def _callbacks():
                 self.metrics.record(self.logger, "eval")  # before EvalCallback dumps the evaluation's line
 
     return Progress, Checkpoint, SeededEval
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 class RunFolder:
@@ -230,9 +220,9 @@ class RunFolder:
         else (a folder of an older version) the best of eval.json."""
         if not (self.path / rf.BEST_POLICY_FILE).is_file():
             return -math.inf
-        if isinstance(best := self.manifest.get("best"), dict) and _is_number(best.get("mean_return")):
+        if isinstance(best := self.manifest.get("best"), dict) and rf.is_number(best.get("mean_return")):
             return float(best["mean_return"])
-        return max((e["mean_return"] for e in self.eval_history if _is_number(e["mean_return"])), default=-math.inf)
+        return max((e["mean_return"] for e in self.eval_history if rf.is_number(e["mean_return"])), default=-math.inf)
 
     def record_best(self, timesteps: int, mean_return: float) -> None:
         self.manifest["best"] = {"timesteps": int(timesteps), "mean_return": float(mean_return)}
@@ -243,7 +233,7 @@ class RunFolder:
         rf.atomic_write_json(self.path / rf.EVAL_FILE, self.eval_history)
 
     def write_manifest(self) -> None:
-        self.manifest["updated"] = _now()
+        self.manifest["updated"] = rf.now()
         rf.atomic_write_json(self.path / rf.MANIFEST_FILE, self.manifest)
 
     def begin_session(self, config: Mapping[str, Any], command: str, start_steps: int, notes: list[str]) -> None:
@@ -257,7 +247,7 @@ class RunFolder:
         previous = read_text(command_file, rf.COMMAND_FILE, rf.MAX_MANIFEST_BYTES) if command_file.exists() else ""
         rf.atomic_write(self.path / rf.CONFIG_FILE, dump_config(config))
         rf.atomic_write(command_file, previous + command + "\n")
-        sessions.append({"started": _now(), "command": command, "start_timesteps": int(start_steps), "status": "running",
+        sessions.append({"started": rf.now(), "command": command, "start_timesteps": int(start_steps), "status": "running",
                          **({"notes": list(notes)} if notes else {})})
         self.manifest.update(num_timesteps=int(start_steps), total_timesteps=config["total_timesteps"], status="running")
         self.write_manifest()
@@ -274,13 +264,13 @@ class RunFolder:
         rf.save_artifacts(model, self.path)
         steps = int(model.num_timesteps)
         self.manifest.update(num_timesteps=steps, status=status)
-        self.manifest["sessions"][-1].update(end_timesteps=steps, status=status, ended=_now())
+        self.manifest["sessions"][-1].update(end_timesteps=steps, status=status, ended=rf.now())
         self.write_manifest()
 
     def checkpoint(self, model) -> None:
         """``checkpoints/ckpt_<steps>_*`` first, then the latest files: a kill at any point leaves a complete save."""
         self._check_inside()
-        rf.save_artifacts(model, self.path, f"{rf.CHECKPOINT_DIR}/ckpt_{int(model.num_timesteps)}_", sb3=())
+        rf.save_artifacts(model, self.path, f"{rf.CHECKPOINT_DIR}/ckpt_{int(model.num_timesteps)}_", sb3=False)
         self.save(model, "running")
 
 
@@ -296,8 +286,8 @@ def _new_manifest(config: Mapping[str, Any], config_name: str, signature: dict) 
         "env_overrides": dict(config["env_overrides"]), "max_episode_steps": config["max_episode_steps"],
         "normalize_obs": bool(config["normalize"]["obs"]), "normalize_reward": bool(config["normalize"]["reward"]),
         "signature": signature, "versions": rf.software_versions(), "seed": config["seed"],
-        "total_timesteps": config["total_timesteps"], "num_timesteps": 0, "status": "created", "created": _now(),
-        "updated": _now(), "sessions": [],
+        "total_timesteps": config["total_timesteps"], "num_timesteps": 0, "status": "created", "created": rf.now(),
+        "updated": rf.now(), "sessions": [],
         "files": {"policy": rf.POLICY_FILE, "vecnormalize": rf.STATS_FILE, "config": rf.CONFIG_FILE,
                   "sb3_model": rf.MODEL_FILE, "sb3_vecnormalize": rf.VECNORMALIZE_FILE},
     }
@@ -314,8 +304,9 @@ class Prepared:
     notes: list[str] = field(default_factory=list)
 
 
-def _check_config(config: Mapping[str, Any]):
-    """The config's env signature and hover action (and the device checked)."""
+def _check_config(config: Mapping[str, Any], manifest: Mapping[str, Any] | None = None, where: str = ""):
+    """The config's env signature and hover action (the device checked; with ``manifest``, that the run's policy
+    fits the env)."""
     from .ppo import hover_action, make_env
 
     if config["device"] == "cuda":
@@ -323,12 +314,10 @@ def _check_config(config: Mapping[str, Any]):
 
         if not torch.cuda.is_available():
             raise TrainingError("device: 'cuda' but torch sees no CUDA GPU on this machine; use cpu or auto")
-    probe = make_env(config["env_id"], config["action_mode"], config["env_overrides"], config["max_episode_steps"])
-    try:
-        return rf.env_signature(probe), hover_action(probe), probe
-    except BaseException:
-        probe.close()
-        raise
+    with make_env(config["env_id"], config["action_mode"], config["env_overrides"], config["max_episode_steps"]) as probe:
+        if manifest is not None:
+            rf.check_compatible(manifest, probe, config["env_id"], where)
+        return rf.env_signature(probe), hover_action(probe)
 
 
 def _prepare_resume(path: Path, overrides, trust_pickle: bool) -> Prepared:
@@ -341,11 +330,7 @@ def _prepare_resume(path: Path, overrides, trust_pickle: bool) -> Prepared:
             raise rf.RunFolderError(f"{where} has no {rf.CONFIG_FILE}: nothing to resume")
         config = load_config(path / rf.CONFIG_FILE, overrides)
         rf.check_config_matches(config, manifest, where)
-        _, hover, probe = _check_config(config)
-        try:
-            rf.check_compatible(manifest, probe, config["env_id"], where)
-        finally:
-            probe.close()
+        _, hover = _check_config(config, manifest, where)
         notes = []
         if manifest.get("status") == "running":
             notes.append("the previous session's process is gone (killed): resumed from its last save")
@@ -372,8 +357,7 @@ def _prepare_new(config_path: Path, overrides, run_dir) -> Prepared:
         raise TrainingError(f"{where} already holds a run; continue it with --resume {path}")
     if path.exists() and any(path.iterdir()):
         raise TrainingError(f"{where} exists and is not empty; choose another --run-dir")
-    signature, hover, probe = _check_config(config)
-    probe.close()
+    signature, hover = _check_config(config)
     # the folder appears whole (config.yaml, run.json, .lock held) by one rename: a start killed at any
     # moment leaves either no folder or one that --resume continues
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -23,8 +23,5 @@ from . import run_folder as rf
 def load_policy(folder: str | os.PathLike, best: bool = False) -> rf.LoadedRun:
     """The policy of run folder ``folder`` (``best``: its best evaluation's save); a bad folder is a ValueError."""
     manifest = rf.read_manifest(folder)
-    env = rf.make_env(manifest["env_id"], *rf.env_settings(manifest))
-    try:
+    with rf.make_env(manifest["env_id"], *rf.env_settings(manifest)) as env:
         return rf.load_run(folder, env, manifest["env_id"], best=best)[0]
-    finally:
-        env.close()
