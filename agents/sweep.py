@@ -25,6 +25,7 @@ import re
 import socket
 import sys
 import time
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -294,10 +295,7 @@ class SweepIndex:
         }
 
     def write(self) -> None:
-        counts: dict[str, int] = {}
-        for entry in self.data["trials"].values():
-            counts[entry["status"]] = counts.get(entry["status"], 0) + 1
-        self.data.update(updated=rf.now(), counts=counts)
+        self.data.update(updated=rf.now(), counts=dict(Counter(entry["status"] for entry in self.data["trials"].values())))
         rf.atomic_write_json(self.path, self.data)
 
 
