@@ -249,6 +249,7 @@ def run_trial(spec: Mapping[str, Any]) -> dict[str, Any]:
 
     run_dir, start = Path(spec["run_dir"]), time.perf_counter()
     resume = (run_dir / rf.MANIFEST_FILE).is_file()
+    _limit_physics_threads(spec["cpus"])
     result = train(spec["config_file"], overrides={"total_timesteps": spec["total_timesteps"],
                                                    **({} if resume else {"seed": spec["seed"]})},
                    run_dir=None if resume else run_dir, resume=run_dir if resume else None, progress_bar=False,
@@ -257,6 +258,17 @@ def run_trial(spec: Mapping[str, Any]) -> dict[str, Any]:
                    handle_signals=False)  # Ray stops the trial; a worker thread cannot take signals anyway
     return {**run_metrics(result.run_dir), "status": result.status, "wall_time_s": time.perf_counter() - start,
             "resumed": resume}
+
+
+def _limit_physics_threads(cpus: float) -> None:
+    """The batched envs' Numba threads (in this thread, the one that trains) to the trial's CPUs.
+
+    Numba starts a thread per core in every trial, and its OpenMP threads spin while they
+    wait: two 1-CPU trials on 2 cores, each stepping its 16 envs on 2 threads, trained the
+    grasp config at 105 steps/s each beside a test run, against 889 with one thread each (docs/speed.md)."""
+    import numba
+
+    numba.set_num_threads(max(1, min(int(cpus), numba.config.NUMBA_NUM_THREADS)))
 
 
 def _tune_trainable(config: dict[str, Any]) -> None:
@@ -428,7 +440,8 @@ def _run_locked(sweep: Sweep, address: str | None, states: Mapping[str, str], ve
     from ray import tune
 
     specs = [{"name": t.name, "seed": t.seed, "config_file": str(t.config_file), "run_dir": str(t.run_dir),
-              "total_timesteps": t.total_timesteps, "sweep": str(sweep.path)} for t in todo]
+              "total_timesteps": t.total_timesteps, "sweep": str(sweep.path),
+              "cpus": sweep.cpus_per_trial} for t in todo]
     tuner = tune.Tuner(
         tune.with_resources(_tune_trainable, {"cpu": sweep.cpus_per_trial}),
         param_space={"trial": tune.grid_search(specs)},
