@@ -6,6 +6,7 @@ copies the training statistics into it before each evaluation).
 
 from __future__ import annotations
 
+import functools
 import multiprocessing
 import signal
 from collections.abc import Mapping
@@ -155,9 +156,27 @@ def policy_kwargs(config: Mapping[str, Any]) -> dict[str, Any]:
             "log_std_init": float(spec["log_std_init"]), "ortho_init": bool(spec["ortho_init"])}
 
 
-def new_ppo(config: Mapping[str, Any], env, seed: int, tensorboard_log: str | None = None):
+@functools.cache
+def ppo_class():
+    """SB3's PPO with its update counter public: ``n_updates`` (TensorBoard's ``train/n_updates``), which a
+    save records and a resume restores. SB3 keeps the counter private, with no getter or setter."""
     from stable_baselines3 import PPO
 
+    class RunPPO(PPO):
+        @property
+        def n_updates(self) -> int:
+            """PPO's gradient updates so far."""
+            return int(self._n_updates)
+
+        @n_updates.setter
+        def n_updates(self, value: int) -> None:
+            self._n_updates = int(value)
+
+    return RunPPO
+
+
+def new_ppo(config: Mapping[str, Any], env, seed: int, tensorboard_log: str | None = None):
+    PPO = ppo_class()
     schedules = {key: make_schedule(config[key]) for key in ("learning_rate", "clip_range", "clip_range_vf")}
     return PPO(config["policy"], env, seed=seed, tensorboard_log=tensorboard_log, policy_kwargs=policy_kwargs(config),
                **schedules, **{key: config[key] for key in PPO_KEYS})
@@ -202,6 +221,6 @@ def restore_ppo(config: Mapping[str, Any], env, state, seed: int, tensorboard_lo
         raise IncompatibleRunError(f"{state.where}: the saved weights do not fit the config's policy "
                                    f"({' '.join(str(error).split())[:200]})") from None
     model.num_timesteps = state.num_timesteps
-    model._n_updates = state.n_updates  # SB3 has no public setter of its update counter
+    model.n_updates = state.n_updates
     return model
 

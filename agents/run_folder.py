@@ -124,8 +124,7 @@ def save_artifacts(model, folder: str | os.PathLike, prefix: str = "", sb3: bool
     import torch
 
     paths, steps = artifact_paths(folder, prefix), int(model.num_timesteps)
-    # _n_updates: TensorBoard's train/n_updates, which SB3 keeps private (no getter, no setter)
-    state = {"format": ARTIFACT_FORMAT, "num_timesteps": steps, "n_updates": int(model._n_updates),
+    state = {"format": ARTIFACT_FORMAT, "num_timesteps": steps, "n_updates": model.n_updates,  # ppo.ppo_class
              "policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict()}
     atomic_write(paths["policy"], lambda handle: torch.save(state, handle))
     vec_normalize = model.get_vec_normalize_env()

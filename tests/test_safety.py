@@ -218,7 +218,7 @@ def test_resume_restores_optimizer_and_counters(tiny_run, tmp_path):
     venv = make_training_env(config, seed=0, stats=saved.stats)
     try:
         model = restore_ppo(config, venv, saved, seed=0)
-        assert model.num_timesteps == 256 and model._n_updates == saved.n_updates
+        assert model.num_timesteps == 256 and model.n_updates == saved.n_updates
         restored = model.policy.optimizer.state_dict()
         for key, moments in saved.optimizer["state"].items():
             for name, value in moments.items():
