@@ -67,6 +67,7 @@ REWARD_PREFIX = "reward_"  # the env config keys of the reward
 REWARD_SOURCES = ("run", "env")
 EVAL_VEC_ENVS = ("batched", "dummy")  # batched: num_envs episodes at a time; dummy: one at a time
 DEFAULT_EVAL_ENVS = 16
+OBSERVED_ONLY = ("controller",)  # env keys that in full mode change only the observed baseline command
 
 
 def shared_reward(manifests: Sequence[Mapping[str, Any]], scenario: Mapping[str, Any],
@@ -281,13 +282,16 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
         """The overrides without the compensation switch, which the controller rows set themselves."""
         return {k: v for k, v in overrides.items() if k != "wrench_compensation" and not k.startswith(REWARD_PREFIX)}
 
-    # the controller flies the plant and task of the (first) run, so that every change is paired on one episode
+    # the controller flies the plant and task of the (first) run, so that every change is paired on one episode;
+    # a full-mode run's controller settings only shape the command it observes (and analytic_full_io replays):
+    # the controller rows fly the default controller
     trained = plant(own_overrides(manifests[0])) if manifests else {}
-    baseline = {**trained, **shared}
+    observed_only = OBSERVED_ONLY if manifests and manifests[0]["action_mode"] == "full" else ()
+    baseline = {**{k: v for k, v in trained.items() if k not in observed_only}, **shared}
     specs = [AgentSpec(ANALYTIC, "analytic", "residual", {**baseline, "wrench_compensation": True}),
              AgentSpec(ANALYTIC_NO_COMP, "analytic", "residual", {**baseline, "wrench_compensation": False})]
     if full_baseline or (full_baseline is None and any(m["action_mode"] == "full" for m in manifests)):
-        specs.append(AgentSpec(ANALYTIC_FULL, "analytic", "full", {**baseline, "wrench_compensation": True}))
+        specs.append(AgentSpec(ANALYTIC_FULL, "analytic", "full", {**trained, **shared, "wrench_compensation": True}))
     names, messages = {spec.name for spec in specs}, []
     for path, manifest in zip(runs, manifests):  # every run loaded first: a bad folder fails before the episodes
         own = own_overrides(manifest)
@@ -325,6 +329,7 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
     comparison: dict[str, Any] = {
         "env_id": env_id, "episodes": episodes, "seeds": [seed + i for i in range(episodes)],
         "scenario_overrides": scenario, "plant_overrides": plant(baseline), "max_episode_steps": max_episode_steps,
+        "observed_controller": {k: trained[k] for k in observed_only if k in trained},
         "skip_seconds": skip_seconds,
         "reference": ANALYTIC, "reward": {"source": reward, "overrides": reward_overrides, "description": reward_text},
         "definitions": DEFINITIONS, "agents": {},
@@ -385,6 +390,9 @@ def format_table(comparison: Mapping[str, Any]) -> str:
     plant = comparison.get("plant_overrides") or {}
     flown = "every row flies the same episodes of the env " + (
         "with " + ", ".join(f"{k}={printable(v)}" for k, v in plant.items()) if plant else "at its defaults")
+    if observed := comparison.get("observed_controller"):  # a full-mode run's controller settings
+        flown += "; the full-mode rows observe the command of a controller with " + ", ".join(
+            f"{k}={printable(v)}" for k, v in observed.items())
     reward = comparison.get("reward", {}).get("description")
     return "\n".join([*textwrap.wrap(title, TABLE_WIDTH, subsequent_indent="  "),
                       *textwrap.wrap(flown, TABLE_WIDTH, subsequent_indent="  "),

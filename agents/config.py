@@ -117,7 +117,7 @@ SCHEMA: dict[str, Validator] = {
     "env_overrides": env_overrides,
     "max_episode_steps": optional(integer(1, MAX_EPISODE_STEPS)),
     "seed": integer(0, MAX_SEED),
-    "total_timesteps": integer(1, MAX_TIMESTEPS),
+    "total_timesteps": integer(0, MAX_TIMESTEPS),  # 0: behaviour cloning only
     "n_envs": integer(1, MAX_ENVS),
     "vec_env": choice(*VEC_ENVS),
     "torch_threads": optional(integer(1, 256)),
@@ -151,7 +151,13 @@ SCHEMA: dict[str, Validator] = {
     "policy_kwargs": mapping({"net_arch": net_arch, "activation_fn": choice(*ACTIVATIONS),
                               "log_std_init": number(-20.0, 5.0), "ortho_init": boolean()}),
     "policy_init": mapping({"action_net_gain": optional(number(0.0)), "action_net_bias": action_bias}),
+    # before PPO, DAgger rounds of the analytic controller into the policy (agents.cloning); null = off
+    "behaviour_cloning": optional(mapping({"rounds": integer(1, 100), "steps_per_round": integer(1, MAX_TIMESTEPS),
+                                           "epochs": integer(1, 1000), "batch_size": integer(1),
+                                           "learning_rate": number(0.0, 1.0, low_open=True)})),
 }
+# keys a config may leave out (run folders written before them stay readable), with the value they then take
+OPTIONAL_KEYS: dict[str, Any] = {"behaviour_cloning": None}
 
 
 def check_section(data: Mapping[str, Any], schema: Mapping[str, Validator], where: str) -> dict[str, Any]:
@@ -181,9 +187,20 @@ def validate_config(raw: Mapping[str, Any], where: str = "config") -> dict[str, 
     if not isinstance(raw, Mapping):
         raise ValueError(f"{where}: expected a mapping, got {type(raw).__name__}")
     try:
-        config = check_section(raw, SCHEMA, "")
+        config = check_section({**OPTIONAL_KEYS, **raw}, SCHEMA, "")
     except ValueError as error:
         raise ValueError(f"{where}: {error}") from None
+    cloning = config["behaviour_cloning"]
+    if config["total_timesteps"] == 0 and cloning is None:
+        raise ValueError(f"{where}: total_timesteps: 0 steps of PPO is a run only with behaviour_cloning")
+    if cloning is not None:
+        if config["action_mode"] != "full":
+            raise ValueError(f"{where}: behaviour_cloning: the expert is the controller's command that full actions "
+                             "replace; a residual policy has nothing to clone (its expert is zero)")
+        samples = cloning["rounds"] * cloning["steps_per_round"]
+        if 4 * samples * (OBSERVATION_SIZE_BOUND + ACTION_SIZE) > MAX_ROLLOUT_BYTES:
+            raise ValueError(f"{where}: behaviour_cloning.steps_per_round: rounds x steps_per_round = {samples} "
+                             f"samples would take more than {MAX_ROLLOUT_BYTES / 2**30:g} GiB; lower either")
     buffer = config["n_steps"] * config["n_envs"]
     if buffer < 2:
         raise ValueError(f"{where}: n_steps: n_steps x n_envs = {buffer} must be > 1")

@@ -453,6 +453,11 @@ def _run(prepared: Prepared, command: str, progress_bar: bool, handle_signals: b
         begun = True
         for note in prepared.notes:
             print(f"[train] {run.path}: {note}", file=sys.stderr, flush=True)
+        if state is None and config["behaviour_cloning"] is not None:  # a resume continues the cloned policy
+            from .cloning import clone_expert
+
+            run.manifest["behaviour_cloning"] = clone_expert(model, venv, config["behaviour_cloning"], seed)
+            run.checkpoint(model)
         status, remaining = "finished", config["total_timesteps"] - start_steps
         if remaining > 0:
             print(f"[train] {run.path}: {config['env_id']} ({config['action_mode']}), steps {start_steps} -> "
@@ -464,7 +469,7 @@ def _run(prepared: Prepared, command: str, progress_bar: bool, handle_signals: b
                 except KeyboardInterrupt:
                     flag.signal = flag.signal or signal.SIGINT
             status = "interrupted" if flag.signal is not None else status
-        else:
+        elif config["total_timesteps"] > 0:
             print(f"[train] {run.path}: already at {start_steps} >= total_timesteps {config['total_timesteps']}")
         run.save(model, status)
     except BaseException:
