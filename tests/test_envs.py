@@ -271,6 +271,18 @@ def test_nonzero_residual_changes_the_flight():
     assert not np.array_equal(zero, pushed)
 
 
+def test_the_servo_scale_changes_only_the_servo_correction():
+    """residual_servo_scale scales the servo torques' residual (null: residual_scale), never the rotors'."""
+    default, smaller = make("ODQuad-Hover-v0"), make("ODQuad-Hover-v0", residual_servo_scale=0.02)
+    gain, small_gain = default.unwrapped.action_mode.gain, smaller.unwrapped.action_mode.gain
+    np.testing.assert_array_equal(small_gain[:4], gain[:4])
+    np.testing.assert_allclose(small_gain[4:], gain[4:] * 0.02 / default.unwrapped.config["residual_scale"])
+    rotors_only = np.tile(np.array([0.5, -0.5, 0.5, -0.5, 0.0, 0.0], np.float32), (10, 1))
+    assert np.array_equal(rollout(default, 5, rotors_only)[0], rollout(smaller, 5, rotors_only)[0])
+    servos = np.tile(np.array([0.0, 0.0, 0.0, 0.0, 1.0, -1.0], np.float32), (10, 1))
+    assert not np.array_equal(rollout(default, 5, servos)[0], rollout(smaller, 5, servos)[0])
+
+
 # ---------------------------------------------------------------- actions
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("env_id", IDS)

@@ -19,6 +19,7 @@ sensor_noise:                            # white measurement noise (odquad_gym.s
   pose_latency: 0.0                      # s, motion-capture delay of position, attitude, linear velocity (<= 0.05)
 # --- actions
 residual_scale: 0.1                      # 1, residual action 1 = 0.1 x (12 N per rotor, 7 N m per servo); (0, 1]
+residual_servo_scale: null               # 1, the servos' own residual scale, (0, 1]; null: residual_scale
 # --- observation
 lookahead: 0.5                           # s, look-ahead of the reference-offset observation
 observation_clip: 10.0                   # 1, normalized observations are clipped to +-this

@@ -6,8 +6,9 @@ gimbal servo torques; docs/model.md §4). The actuator range is ``[0, max_thrust
 and ``[-max_joint_torque, max_joint_torque]`` N m per servo.
 
 * :class:`ResidualActionMode` (``"residual"``): the baseline two-loop controller runs
-  and the action adds ``action * residual_scale * span`` to its command, ``span`` =
-  ``[max_thrust] * 4 + [max_joint_torque] * 2``; the sum is saturated. An all-zero
+  and the action adds ``action * scale * span`` to its command, ``span`` =
+  ``[max_thrust] * 4 + [max_joint_torque] * 2``, ``scale`` = ``residual_scale`` for the rotors and
+  ``residual_servo_scale`` (``residual_scale`` if null) for the servos; the sum is saturated. An all-zero
   action runs the loop in its baseline mode: exactly the baseline, bit for bit.
 * :class:`FullActionMode` (``"full"``): the action is the command itself,
   ``lower + (action + 1) / 2 * (upper - lower)``. The baseline still computes (its
@@ -28,6 +29,7 @@ from odquad_gym.config import quote
 from odquad_gym.fast.loop_kernels import MODE_BASELINE, MODE_COMMAND, MODE_CORRECTION
 
 ACTION_SIZE = 6
+ROTORS, SERVOS = 4, 2  # the action's first 4 entries are rotor thrusts, the last 2 servo torques
 ACTION_NAMES = ("thrust_1", "thrust_2", "thrust_3", "thrust_4", "torque_alpha", "torque_beta")
 
 
@@ -64,14 +66,16 @@ def validate_action(action: Any, batch: int | None = None) -> np.ndarray:
 
 
 class ResidualActionMode:
-    """Correction on top of the baseline: ``action * scale * span``, saturated with it."""
+    """Correction on top of the baseline: ``action * scale * span``, saturated with it; ``servo_scale``
+    (None: ``scale``) scales the two servo torques."""
 
     name = "residual"
 
-    def __init__(self, scale: float, lower: np.ndarray, upper: np.ndarray) -> None:
+    def __init__(self, scale: float, lower: np.ndarray, upper: np.ndarray, servo_scale: float | None = None) -> None:
         self.scale = float(scale)
+        self.servo_scale = self.scale if servo_scale is None else float(servo_scale)
         span = np.maximum(np.abs(lower), np.abs(upper))  # max_thrust (x4), max_joint_torque (x2)
-        self.gain = self.scale * span
+        self.gain = np.array([self.scale] * ROTORS + [self.servo_scale] * SERVOS) * span
 
     def loop_input(self, action: np.ndarray) -> tuple[int, np.ndarray]:
         """The loop's (mode, input) for the whole policy period (``FastClosedLoop.run_input``)."""
@@ -96,7 +100,8 @@ class FullActionMode:
 ActionModeFactory = Callable[[dict[str, Any], np.ndarray, np.ndarray], Any]
 
 ACTION_MODES: dict[str, ActionModeFactory] = {
-    "residual": lambda config, lower, upper: ResidualActionMode(config["residual_scale"], lower, upper),
+    "residual": lambda config, lower, upper: ResidualActionMode(config["residual_scale"], lower, upper,
+                                                                config["residual_servo_scale"]),
     "full": lambda config, lower, upper: FullActionMode(lower, upper),
 }
 

@@ -84,6 +84,7 @@ COMMON_SCHEMA: dict[str, Validator] = {
     "model_mismatch": model_mismatch,
     # actions
     "residual_scale": number(0.0, 1.0, low_open=True),
+    "residual_servo_scale": optional(number(0.0, 1.0, low_open=True)),  # null: residual_scale
     # observation
     "lookahead": number(0.0, 10.0),
     "observation_clip": number(1.0, 1e6),

@@ -80,10 +80,11 @@ class ODQuadEnv(gym.Env):
     index   actuator             residual (default)       /  full
     ======  ===================  ==========================================================
     0-3     rotor thrust 1-4     + a * s * 12 N              0 + (a + 1) / 2 * 12 N
-    4-5     servo torque a, b    + a * s * 7 N m            -7 + (a + 1) / 2 * 14 N m
+    4-5     servo torque a, b    + a * s_servo * 7 N m      -7 + (a + 1) / 2 * 14 N m
     ======  ===================  ==========================================================
 
-    ``s`` = ``residual_scale`` (default 0.1). Residual: the correction is added to the
+    ``s`` = ``residual_scale`` (default 0.1), ``s_servo`` = ``residual_servo_scale`` (default
+    null: ``s``). Residual: the correction is added to the
     baseline command, then saturated to [0, 12] N, [-7, 7] N m; an all-zero action is the
     baseline bit for bit. Full: the command replaces the baseline (which still computes and
     is observed). Finite values outside [-1, 1] are clipped; NaN/inf or a shape other than
