@@ -29,11 +29,13 @@ def test_the_zoo_ships_five_seeds_per_policy_in_safe_formats_only():
         assert "trial" in (folder / "command.txt").read_text()  # the command that trained it
 
 
-@pytest.mark.parametrize("folder", SHIPPED[:1], ids=lambda p: f"{p.parent.name}/{p.name}")
+# the first seed of each shipped set: residual and full actions, each task
+@pytest.mark.parametrize("folder", [p for p in SHIPPED if p.name == "seed_0"], ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_a_shipped_policy_loads_and_flies_an_episode(folder):
     policy = load_policy(folder)
     env = policy.make_env()
-    assert env.spec.id == json.loads((folder / "run.json").read_text())["env_id"]
+    assert env.spec.id == policy.gym_id  # the run's task in its action mode (a full-mode run: the -Full-v0 id)
+    assert policy.gym_id.startswith(json.loads((folder / "run.json").read_text())["env_id"].removesuffix("-v0"))
     obs, _ = env.reset(seed=1000)
     steps, terminated, truncated = 0, False, False
     corrections = []
@@ -44,7 +46,7 @@ def test_a_shipped_policy_loads_and_flies_an_episode(folder):
         obs, _, terminated, truncated, _ = env.step(action)
         steps += 1
     assert truncated and not terminated and steps == env.unwrapped.max_episode_steps
-    assert max(corrections) > 1e-3  # a trained residual, not the zero action of an untrained one
+    assert max(corrections) > 1e-3  # a trained policy, not the zero action of an untrained residual
     env.close()
 
 

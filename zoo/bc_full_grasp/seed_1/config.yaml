@@ -1,0 +1,44 @@
+env_id: ODQuad-GraspTransport-v0
+action_mode: full
+env_overrides:
+  controller:
+    rotor_lag_compensation: {enabled: false}
+max_episode_steps: null
+seed: 1
+total_timesteps: 0
+n_envs: 16
+vec_env: batched
+torch_threads: 1
+device: cpu
+verbose: 0
+normalize: {obs: true, reward: true, clip_obs: 10.0, clip_reward: 10.0}
+eval: {freq: 250000, episodes: 2, deterministic: true, seed: 10000}
+checkpoint_freq: 250000
+checkpoint_minutes: 5.0
+comparison: {episodes: 3, seed: 1000}
+policy: MlpPolicy
+learning_rate: {type: linear, initial: 0.0003, final: 0.0}
+n_steps: 512
+batch_size: 1024
+n_epochs: 10
+gamma: 0.998
+gae_lambda: 0.95
+clip_range: 0.2
+clip_range_vf: null
+normalize_advantage: true
+ent_coef: 0.0
+vf_coef: 0.5
+max_grad_norm: 0.5
+use_sde: false
+sde_sample_freq: -1
+target_kl: null
+policy_kwargs:
+  net_arch:
+    pi: [64, 64]
+    vf: [64, 64]
+  activation_fn: tanh
+  log_std_init: -1.5
+  ortho_init: true
+policy_init: {action_net_gain: 0.01, action_net_bias: hover}
+behaviour_cloning: {rounds: 3, steps_per_round: 344000, epochs: 10, batch_size: 1024,
+  learning_rate: 0.001}
