@@ -283,6 +283,26 @@ def test_the_servo_scale_changes_only_the_servo_correction():
     assert not np.array_equal(rollout(default, 5, servos)[0], rollout(smaller, 5, servos)[0])
 
 
+def test_the_residual_filter_low_passes_the_action_and_restarts_at_reset():
+    """residual_filter_time_constant tau: one first-order step per policy period, from 0 at reset."""
+    tau = 0.1
+    env = make("ODQuad-Hover-v0", residual_filter_time_constant=tau)
+    mode, period = env.unwrapped.action_mode, env.unwrapped.dt
+    step = 1.0 - np.exp(-period / tau)
+    ones = np.ones(6)
+    for episode in range(2):  # the second episode starts from 0 again
+        env.reset(seed=episode)
+        for k in range(1, 4):
+            _, correction = mode.loop_input(ones)
+            np.testing.assert_allclose(correction, mode.gain * (1.0 - (1.0 - step) ** k))
+    _, after_zero = mode.loop_input(np.zeros(6))  # a zero action decays the filtered residual, no jump to 0
+    assert np.all(after_zero > 0)
+    unfiltered = make("ODQuad-Hover-v0").unwrapped.action_mode
+    np.testing.assert_array_equal(unfiltered.loop_input(ones)[1], unfiltered.gain)
+    pushed = np.full((10, 6), 0.5, np.float32)
+    assert not np.array_equal(rollout(env, 5, pushed)[0], rollout(make("ODQuad-Hover-v0"), 5, pushed)[0])
+
+
 # ---------------------------------------------------------------- actions
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("env_id", IDS)

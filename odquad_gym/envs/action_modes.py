@@ -8,7 +8,8 @@ and ``[-max_joint_torque, max_joint_torque]`` N m per servo.
 * :class:`ResidualActionMode` (``"residual"``): the baseline two-loop controller runs
   and the action adds ``action * scale * span`` to its command, ``span`` =
   ``[max_thrust] * 4 + [max_joint_torque] * 2``, ``scale`` = ``residual_scale`` for the rotors and
-  ``residual_servo_scale`` (``residual_scale`` if null) for the servos; the sum is saturated. An all-zero
+  ``residual_servo_scale`` (``residual_scale`` if null) for the servos, after an optional
+  low-pass (``residual_filter_time_constant``); the sum is saturated. An all-zero
   action runs the loop in its baseline mode: exactly the baseline, bit for bit.
 * :class:`FullActionMode` (``"full"``): the action is the command itself,
   ``lower + (action + 1) / 2 * (upper - lower)``. The baseline still computes (its
@@ -67,18 +68,33 @@ def validate_action(action: Any, batch: int | None = None) -> np.ndarray:
 
 class ResidualActionMode:
     """Correction on top of the baseline: ``action * scale * span``, saturated with it; ``servo_scale``
-    (None: ``scale``) scales the two servo torques."""
+    (None: ``scale``) scales the two servo torques.
+
+    ``filter_time_constant`` > 0 low-passes the action first, one first-order step per policy
+    period (``policy_period`` s): ``r += (1 - exp(-period / tau)) * (action - r)``, ``r`` = 0 at reset.
+    A residual that corrects a constant model error passes; its step-to-step jitter, driven by the
+    observation noise, is what degrades a controller that needs no correction (docs/results.md)."""
 
     name = "residual"
 
-    def __init__(self, scale: float, lower: np.ndarray, upper: np.ndarray, servo_scale: float | None = None) -> None:
+    def __init__(self, scale: float, lower: np.ndarray, upper: np.ndarray, servo_scale: float | None = None,
+                 filter_time_constant: float = 0.0, policy_period: float = 1.0) -> None:
         self.scale = float(scale)
         self.servo_scale = self.scale if servo_scale is None else float(servo_scale)
         span = np.maximum(np.abs(lower), np.abs(upper))  # max_thrust (x4), max_joint_torque (x2)
         self.gain = np.array([self.scale] * ROTORS + [self.servo_scale] * SERVOS) * span
+        # the filter's step per policy period; 1: no filter, the action itself
+        self.filter_step = 1.0 if filter_time_constant == 0.0 else 1.0 - np.exp(-policy_period / filter_time_constant)
+        self.filtered = np.zeros(ACTION_SIZE)
+
+    def reset(self) -> None:
+        self.filtered[:] = 0.0
 
     def loop_input(self, action: np.ndarray) -> tuple[int, np.ndarray]:
         """The loop's (mode, input) for the whole policy period (``FastClosedLoop.run_input``)."""
+        if self.filter_step < 1.0:
+            self.filtered += self.filter_step * (action - self.filtered)
+            action = self.filtered
         if action.any():
             return MODE_CORRECTION, self.gain * action
         return MODE_BASELINE, np.zeros(ACTION_SIZE)
@@ -93,6 +109,9 @@ class FullActionMode:
         self.lower = np.array(lower, dtype=float)
         self.width = np.array(upper, dtype=float) - self.lower
 
+    def reset(self) -> None:
+        """Nothing to reset: the command is the action's alone."""
+
     def loop_input(self, action: np.ndarray) -> tuple[int, np.ndarray]:
         return MODE_COMMAND, self.lower + 0.5 * (action + 1.0) * self.width
 
@@ -100,8 +119,9 @@ class FullActionMode:
 ActionModeFactory = Callable[[dict[str, Any], np.ndarray, np.ndarray], Any]
 
 ACTION_MODES: dict[str, ActionModeFactory] = {
-    "residual": lambda config, lower, upper: ResidualActionMode(config["residual_scale"], lower, upper,
-                                                                config["residual_servo_scale"]),
+    "residual": lambda config, lower, upper: ResidualActionMode(
+        config["residual_scale"], lower, upper, config["residual_servo_scale"],
+        config["residual_filter_time_constant"], 1.0 / config["policy_rate_hz"]),
     "full": lambda config, lower, upper: FullActionMode(lower, upper),
 }
 

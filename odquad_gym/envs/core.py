@@ -102,11 +102,11 @@ class World:
             raise ValueError(f"plant timestep: the envs run physics and control at {CONTROL_RATE_HZ} Hz, "
                              f"got {self.plant.timestep} s")
         lower, upper = self.loop.actuator_lower, self.loop.actuator_upper
-        self.action_mode = make_action_mode(action_mode, self.config, lower, upper)
+        # None: the action mode's default; the resolved rate is what the config records
+        self.config["policy_rate_hz"] = self.config["policy_rate_hz"] or POLICY_RATE_HZ.get(action_mode)
+        self.action_mode = make_action_mode(action_mode, self.config, lower, upper)  # a bad name: ValueError
         self.layout = default_layout(self.params, self.config["observation_clip"])
         self.step_constants = step_kernel.step_constants(self.config, self.params, self.layout, lower, upper)
-        # None: the action mode's default; the resolved rate is what the config records
-        self.config["policy_rate_hz"] = self.config["policy_rate_hz"] or POLICY_RATE_HZ[action_mode]
         self.policy_rate_hz = self.config["policy_rate_hz"]
         self.control_steps_per_action = CONTROL_RATE_HZ // self.policy_rate_hz
         self.episode_duration = self.task.duration(self.config)
@@ -162,6 +162,7 @@ class World:
         loop.set_sensor_noise(noise if setup.mismatch is None else setup.mismatch.sensor_noise(noise))
         setup.configure_model(self.plant)
         loop.reset(setup.initial_q, setup.initial_qd)
+        self.action_mode.reset()
         setup.place_objects(self.plant)
         self._faults = FaultInjector(self.plant, setup.faults)
         self._mismatch_info = {} if setup.mismatch is None else setup.mismatch.info()

@@ -85,6 +85,7 @@ COMMON_SCHEMA: dict[str, Validator] = {
     # actions
     "residual_scale": number(0.0, 1.0, low_open=True),
     "residual_servo_scale": optional(number(0.0, 1.0, low_open=True)),  # null: residual_scale
+    "residual_filter_time_constant": number(0.0, 10.0),  # s, first-order low-pass of the residual; 0: off
     # observation
     "lookahead": number(0.0, 10.0),
     "observation_clip": number(1.0, 1e6),
