@@ -56,7 +56,10 @@ def fit_mean_action(policy, observations: np.ndarray, labels: np.ndarray, spec: 
 
 def clone_expert(model, venv, spec: Mapping[str, Any], seed: int) -> dict[str, Any]:
     """DAgger rounds on ``venv`` (the training VecNormalize) into ``model.policy``; what happened, for run.json."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
     expert = BaselineAgent("full", venv.get_attr("layout", [0])[0].slices["baseline_command"])
+    normalizing = isinstance(venv, VecNormalize)  # else (normalize.obs and .reward off) the env's own observations
     rng = np.random.default_rng(seed)
     steps = max(spec["steps_per_round"] // venv.num_envs, 1)
     observations, labels, rounds, start = [], [], [], time.monotonic()
@@ -64,7 +67,7 @@ def clone_expert(model, venv, spec: Mapping[str, Any], seed: int) -> dict[str, A
     for round_index in range(spec["rounds"]):
         raw_observations, round_labels, ended = [], [], 0
         for _ in range(steps):
-            raw = venv.get_original_obs()
+            raw = venv.get_original_obs() if normalizing else normalized
             label = expert.predict(raw)[0]
             action = label if round_index == 0 else model.policy.predict(normalized, deterministic=True)[0]
             raw_observations.append(raw)
@@ -73,8 +76,9 @@ def clone_expert(model, venv, spec: Mapping[str, Any], seed: int) -> dict[str, A
             ended += sum(bool(info["termination_reason"]) for info, done in zip(infos, dones, strict=True) if done)
         observations.append(np.concatenate(raw_observations))
         labels.append(np.concatenate(round_labels))
-        loss = fit_mean_action(model.policy, venv.normalize_obs(np.concatenate(observations)), np.concatenate(labels),
-                               spec, rng)
+        inputs = np.concatenate(observations)
+        loss = fit_mean_action(model.policy, venv.normalize_obs(inputs) if normalizing else inputs,
+                               np.concatenate(labels), spec, rng)
         rounds.append({"flown_by": "expert" if round_index == 0 else "policy", "steps": steps * venv.num_envs,
                        "terminated_episodes": ended, "mse": loss})
         print(f"[train] behaviour cloning round {round_index + 1}/{spec['rounds']} ({rounds[-1]['flown_by']}): "

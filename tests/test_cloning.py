@@ -91,3 +91,13 @@ def test_cloning_fits_the_controller_and_a_resume_continues_it(tmp_path):
     assert after["behaviour_cloning"] == cloning and len(after["sessions"]) == 2
     assert after["sessions"][1]["start_timesteps"] == 0
     assert set(rf.read_state(result.run_dir).policy) == set(before)
+
+
+def test_cloning_without_normalization_reads_the_env_observations(tmp_path):
+    """normalize.obs and .reward off: no VecNormalize, the rounds read the env's own observations."""
+    unnormalized = {**SMALL_FULL, "normalize": {"obs": False, "reward": False, "clip_obs": 10.0, "clip_reward": 10.0},
+                    "behaviour_cloning": {**CLONING, "rounds": 1, "steps_per_round": 400}}
+    result = train(write_training_config(tmp_path, "bc_raw", unnormalized), run_dir=tmp_path / "run",
+                   progress_bar=False, command="pytest", compare=False)
+    cloning = json.loads((result.run_dir / rf.MANIFEST_FILE).read_text())["behaviour_cloning"]
+    assert cloning["samples"] == 400 and np.isfinite(cloning["rounds"][0]["mse"])
