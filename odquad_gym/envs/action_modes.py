@@ -72,8 +72,9 @@ class ResidualActionMode:
 
     ``filter_time_constant`` > 0 low-passes the action first, one first-order step per policy
     period (``policy_period`` s): ``r += (1 - exp(-period / tau)) * (action - r)``, ``r`` = 0 at reset.
-    A residual that corrects a constant model error passes; its step-to-step jitter, driven by the
-    observation noise, is what degrades a controller that needs no correction (docs/results.md)."""
+    A residual that corrects a constant model error passes, its step-to-step jitter (driven by the
+    observation noise) is damped; docs/results.md measures what that does to the residual's harm
+    on a plant with nothing to correct."""
 
     name = "residual"
 
