@@ -7,7 +7,7 @@ env_overrides:
   model_mismatch: {enabled: true}
 max_episode_steps: null
 seed: 4
-total_timesteps: 300000
+total_timesteps: 500000
 n_envs: 16
 vec_env: batched
 torch_threads: 1
@@ -42,3 +42,4 @@ policy_kwargs:
   log_std_init: -2.0
   ortho_init: true
 policy_init: {action_net_gain: 0.001, action_net_bias: zero}
+behaviour_cloning: null
