@@ -40,8 +40,7 @@ def fit_mean_action(policy, observations: np.ndarray, labels: np.ndarray, spec: 
     inputs = torch.as_tensor(observations, dtype=torch.float32)
     targets = torch.as_tensor(labels, dtype=torch.float32)
     policy.set_training_mode(True)
-    loss_sum, batches = 0.0, 0
-    for _ in range(spec["epochs"]):
+    for _ in range(spec["epochs"]):  # at least one (the config's rule)
         loss_sum, batches = 0.0, 0
         for batch in np.array_split(rng.permutation(len(inputs)), max(len(inputs) // spec["batch_size"], 1)):
             mean = policy.get_distribution(inputs[batch]).distribution.mean

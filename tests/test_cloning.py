@@ -56,7 +56,7 @@ def test_the_cloning_configs_and_their_refusals():
     assert validate_config(old)["behaviour_cloning"] is None
 
 
-def test_cloning_fits_the_controller_and_a_resume_continues_it(tmp_path):
+def test_cloning_fits_the_controller_and_a_resume_continues_it(tmp_path, capsys):
     config = write_training_config(tmp_path, "bc", SMALL_FULL)
     result = train(config, run_dir=tmp_path / "run", progress_bar=False, command="pytest", compare=False)
     assert result.status == "finished" and result.num_timesteps == 0
@@ -83,14 +83,14 @@ def test_cloning_fits_the_controller_and_a_resume_continues_it(tmp_path):
     assert np.mean(gaps) < 0.2 * np.mean(hover_gaps)
 
     # a resume with PPO steps continues the cloned weights; it does not clone again
-    before = rf.read_state(result.run_dir).policy
+    assert "behaviour cloning round" in capsys.readouterr().out  # the first session cloned
     resumed = train(None, resume=result.run_dir, overrides={"total_timesteps": 256}, progress_bar=False,
                     command="pytest", compare=False)
     assert resumed.status == "finished" and resumed.num_timesteps >= 256
+    assert "behaviour cloning round" not in capsys.readouterr().out
     after = json.loads((result.run_dir / rf.MANIFEST_FILE).read_text())
     assert after["behaviour_cloning"] == cloning and len(after["sessions"]) == 2
     assert after["sessions"][1]["start_timesteps"] == 0
-    assert set(rf.read_state(result.run_dir).policy) == set(before)
 
 
 def test_cloning_without_normalization_reads_the_env_observations(tmp_path):
