@@ -1,6 +1,6 @@
 # Issue "learned policies users can load and trust", residual under mismatch, the issue's largest budget: the base
 # residual GraspTransport config with the default model mismatch (the no-harm study's "mismatch" config,
-# 300k there, 500k in study_grasp_mismatch_1m), 5 training seeds x 1M steps.
+# 300k there, 500k in study_grasp_mismatch_500k), 5 training seeds x 1M steps.
 # Run: python -m agents.sweep configs/sweeps/study_grasp_mismatch_1m.yaml, then
 # python -m agents.evaluate --sweep runs/sweeps/study_grasp_mismatch_1m --episodes 20 --seed 1000 --skip 3.
 base_config: configs/ppo_residual_grasp.yaml   # paths are relative to the folder the command runs in
