@@ -116,6 +116,14 @@ class FaultInjector:
             plan.servo is not None and "servo" not in self.active
         )
 
+    @property
+    def next_onset(self) -> float:
+        """The earliest onset (s) of a planned rotor or servo fault not started yet; inf if none."""
+        plan = self.plan
+        onsets = [fault.start for name, fault in (("rotor", plan.rotor), ("servo", plan.servo))
+                  if fault is not None and name not in self.active]
+        return min(onsets, default=np.inf)
+
     def update(self, time: float) -> None:
         """Start every fault whose onset is at or before ``time`` (s)."""
         plan = self.plan

@@ -10,8 +10,9 @@ the single env also runs on: one :class:`~odquad_gym.envs.core.ODQuadCore` of N 
 (each with its own MuJoCo plant, task, faults and generators; ``envs``/``worlds``, their
 MuJoCo models and data ``models`` / ``datas``), which steps them as one batch:
 
-* the plant-side changes of the period (faults, wind) and the action mapping, per world
-  (:meth:`~odquad_gym.envs.core.World.begin_period`);
+* the plant-side changes of the period (faults, wind), in Python only in the worlds where
+  one is due (:meth:`~odquad_gym.envs.core.World.apply_plant_events`), and the action
+  mapping of all N worlds at once;
 * the control period of all N worlds: one call of
   :class:`~odquad_gym.fast.batch.BatchedClosedLoop` (sensors, observer, controller,
   allocation, saturation and ``mj_step`` of each world's data, spread over the cores);

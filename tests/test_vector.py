@@ -137,7 +137,7 @@ def test_the_step_kernel_is_the_readable_observation_reward_and_termination():
         errors = TrueErrors(reference.position - q[0:3], wrap_angle(reference.attitude - q[3:6]),
                             loop.joint_reference - q[6:8], float(q[2]), True, base.world.vehicle_in_contact())
         assert termination_reason(errors, base.config) == info["termination_reason"]
-        terms = reward_function.terms(errors, loop.last_period.applied_mean, np.clip(action, -1, 1), previous,
+        terms = reward_function.terms(errors, loop.period_summary(base.control_steps_per_action).applied_mean, np.clip(action, -1, 1), previous,
                                       terminated)
         assert terms["action_size"] < 0.0
         for name, value in terms.items():

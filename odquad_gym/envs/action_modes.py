@@ -74,31 +74,45 @@ class ResidualActionMode:
     period (``policy_period`` s): ``r += (1 - exp(-period / tau)) * (action - r)``, ``r`` = 0 at reset.
     A residual that corrects a constant model error passes, its step-to-step jitter (driven by the
     observation noise) is damped; docs/results.md measures what that does to the residual's harm
-    on a plant with nothing to correct."""
+    on a plant with nothing to correct.
+
+    Batch-first: one mode maps the actions of ``num_worlds`` worlds, each with its own filter state."""
 
     name = "residual"
 
     def __init__(self, scale: float, lower: np.ndarray, upper: np.ndarray, servo_scale: float | None = None,
-                 filter_time_constant: float = 0.0, policy_period: float = 1.0) -> None:
+                 filter_time_constant: float = 0.0, policy_period: float = 1.0, num_worlds: int = 1) -> None:
         self.scale = float(scale)
         self.servo_scale = self.scale if servo_scale is None else float(servo_scale)
         span = np.maximum(np.abs(lower), np.abs(upper))  # max_thrust (x4), max_joint_torque (x2)
         self.gain = np.array([self.scale] * ROTORS + [self.servo_scale] * SERVOS) * span
         # the filter's step per policy period; 1: no filter, the action itself
         self.filter_step = 1.0 if filter_time_constant == 0.0 else 1.0 - np.exp(-policy_period / filter_time_constant)
-        self.filtered = np.zeros(ACTION_SIZE)
+        self.filtered = np.zeros((num_worlds, ACTION_SIZE))
 
-    def reset(self) -> None:
-        self.filtered[:] = 0.0
+    def reset(self, rows=slice(None)) -> None:
+        """A new episode in the worlds ``rows`` (default: all): their filters restart from 0."""
+        self.filtered[rows] = 0.0
+
+    def loop_inputs(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The loops' (modes (N,), inputs (N, 6)) for the whole policy period of the worlds ``rows``
+        (``FastClosedLoop.run_input`` of each), from their validated ``actions`` (N, 6); the other
+        worlds get the baseline mode and zeros."""
+        modes = np.full(len(actions), MODE_BASELINE, dtype=np.int64)
+        inputs = np.zeros((len(actions), ACTION_SIZE))
+        action = actions[rows]
+        if self.filter_step < 1.0:
+            self.filtered[rows] += self.filter_step * (action - self.filtered[rows])
+            action = self.filtered[rows]
+        correcting = action.any(axis=1)  # an all-zero action is the baseline mode, bit for bit
+        modes[rows[correcting]] = MODE_CORRECTION
+        inputs[rows[correcting]] = self.gain * action[correcting]
+        return modes, inputs
 
     def loop_input(self, action: np.ndarray) -> tuple[int, np.ndarray]:
-        """The loop's (mode, input) for the whole policy period (``FastClosedLoop.run_input``)."""
-        if self.filter_step < 1.0:
-            self.filtered += self.filter_step * (action - self.filtered)
-            action = self.filtered
-        if action.any():
-            return MODE_CORRECTION, self.gain * action
-        return MODE_BASELINE, np.zeros(ACTION_SIZE)
+        """:meth:`loop_inputs` of world 0 alone (a single env's mode), for one action (6,)."""
+        modes, inputs = self.loop_inputs(np.asarray(action, dtype=float)[None], np.zeros(1, dtype=np.int64))
+        return int(modes[0]), inputs[0]
 
 
 class FullActionMode:
@@ -106,30 +120,41 @@ class FullActionMode:
 
     name = "full"
 
-    def __init__(self, lower: np.ndarray, upper: np.ndarray) -> None:
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, num_worlds: int = 1) -> None:
         self.lower = np.array(lower, dtype=float)
         self.width = np.array(upper, dtype=float) - self.lower
 
-    def reset(self) -> None:
+    def reset(self, rows=slice(None)) -> None:
         """Nothing to reset: the command is the action's alone."""
 
+    def loop_inputs(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`ResidualActionMode.loop_inputs`: the command mode with the actions mapped."""
+        modes = np.full(len(actions), MODE_BASELINE, dtype=np.int64)
+        inputs = np.zeros((len(actions), ACTION_SIZE))
+        modes[rows] = MODE_COMMAND
+        inputs[rows] = self.lower + 0.5 * (actions[rows] + 1.0) * self.width
+        return modes, inputs
+
     def loop_input(self, action: np.ndarray) -> tuple[int, np.ndarray]:
-        return MODE_COMMAND, self.lower + 0.5 * (action + 1.0) * self.width
+        """:meth:`loop_inputs` of one action (6,)."""
+        modes, inputs = self.loop_inputs(np.asarray(action, dtype=float)[None], np.zeros(1, dtype=np.int64))
+        return int(modes[0]), inputs[0]
 
 
-ActionModeFactory = Callable[[dict[str, Any], np.ndarray, np.ndarray], Any]
+ActionModeFactory = Callable[[dict[str, Any], np.ndarray, np.ndarray, int], Any]
 
 ACTION_MODES: dict[str, ActionModeFactory] = {
-    "residual": lambda config, lower, upper: ResidualActionMode(
+    "residual": lambda config, lower, upper, num_worlds: ResidualActionMode(
         config["residual_scale"], lower, upper, config["residual_servo_scale"],
-        config["residual_filter_time_constant"], 1.0 / config["policy_rate_hz"]),
-    "full": lambda config, lower, upper: FullActionMode(lower, upper),
+        config["residual_filter_time_constant"], 1.0 / config["policy_rate_hz"], num_worlds),
+    "full": lambda config, lower, upper, num_worlds: FullActionMode(lower, upper, num_worlds),
 }
 
 
-def make_action_mode(name: Any, config: dict[str, Any], lower: np.ndarray, upper: np.ndarray):
+def make_action_mode(name: Any, config: dict[str, Any], lower: np.ndarray, upper: np.ndarray, num_worlds: int = 1):
+    """The action mode ``name`` of ``num_worlds`` worlds (ValueError naming ``action_mode`` if unknown)."""
     try:
         factory = ACTION_MODES[name]
     except (KeyError, TypeError):
         raise ValueError(f"action_mode: {name!r} is not one of {sorted(ACTION_MODES)}") from None
-    return factory(config, lower, upper)
+    return factory(config, lower, upper, num_worlds)

@@ -6,11 +6,13 @@ buffers stacked by one :class:`~odquad_gym.fast.batch.BatchedClosedLoop`, and th
 each world's observation and info hold between steps (one (N, :data:`HELD`) array). Its
 :meth:`~ODQuadCore.step` is the one definition of a policy step, for any N:
 
-1. per world, the plant-side changes of the period (faults, wind) and the action mapping
-   (:meth:`World.begin_period`);
+1. the plant-side changes of the period (faults, wind), in Python only for the worlds
+   where one is due (:meth:`World.apply_plant_events`), and the action mapping of every
+   world at once (the action mode's ``loop_inputs``);
 2. the control period of every world: one :meth:`BatchedClosedLoop.run` (sensors,
    observer, controller, allocation, saturation and ``mj_step``, the worlds spread over
-   the cores; at N = 1 the loop's own run, without a thread pool);
+   the cores; at N = 1 in the calling thread), reading each world's reference rows and
+   sensor draws from the tables its loop fills ahead;
 3. observation, reward terms, true errors and termination of every world: one
    :func:`~odquad_gym.envs.step_kernel.finish_steps`;
 4. the info of every world: one builder, :meth:`ODQuadCore.infos`, arrays with the world
@@ -32,14 +34,14 @@ import numpy as np
 
 from odquad_gym import POLICY_RATE_HZ, check_mode_of_id, check_task_of_id
 from odquad_gym.envs import step_kernel
-from odquad_gym.envs.action_modes import ACTION_SIZE, make_action_mode
+from odquad_gym.envs.action_modes import make_action_mode
 from odquad_gym.envs.env_config import CONTROL_RATE_HZ, load_env_config
 from odquad_gym.envs.observation import default_layout
 from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
 from odquad_gym.envs.step_kernel import ERRORS, HELD
 from odquad_gym.fast import loop_kernels as kernels
-from odquad_gym.fast.batch import BatchedClosedLoop
-from odquad_gym.fast.closed_loop import ReferenceSampler, build_loop
+from odquad_gym.fast.batch import BatchedClosedLoop, SAMPLER_STACKED, stack_rows
+from odquad_gym.fast.closed_loop import REFERENCE_CHUNK, ReferenceSampler, build_loop
 from odquad_gym.faults import FaultInjector
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant.plant import VEHICLE_BODIES
@@ -119,7 +121,8 @@ class World:
         self.episode = None  # EpisodeSetup of the current episode, after reset()
         self._mismatch_info: dict = {}
         self._faults: FaultInjector | None = None
-        self._lookahead: ReferenceSampler | None = None
+        # the reference at the observation's look-ahead; the core stacks its table with the other worlds'
+        self.lookahead = ReferenceSampler(self.loop.trajectory, self.plant.timestep, self.config["lookahead"])
         self._gust_on = False
         self._wind_applied = False
         self._failed = ""
@@ -162,7 +165,6 @@ class World:
         loop.set_sensor_noise(noise if setup.mismatch is None else setup.mismatch.sensor_noise(noise))
         setup.configure_model(self.plant)
         loop.reset(setup.initial_q, setup.initial_qd)
-        self.action_mode.reset()
         setup.place_objects(self.plant)
         self._faults = FaultInjector(self.plant, setup.faults)
         self._mismatch_info = {} if setup.mismatch is None else setup.mismatch.info()
@@ -171,7 +173,7 @@ class World:
         self._wind_applied = False
         self.episode = setup
         self._failed = ""
-        self._lookahead = ReferenceSampler(setup.trajectory, self.plant.timestep, self.config["lookahead"])
+        self.lookahead.set_trajectory(setup.trajectory)
         held = self.held
         held[:] = 0.0
         # the gimbal angles that point the thrust up at the initial attitude, which is
@@ -181,23 +183,28 @@ class World:
         HELD.view(held, "APPLIED")[:] = self.params.hover_command
         HELD.view(held, "WRENCH")[:] = loop.wrench_estimate
 
-    def begin_period(self, action: np.ndarray) -> tuple[int, np.ndarray]:
-        """The plant-side changes of this policy period (faults, wind), made in the MuJoCo model/data
-        before the loop runs; returns the loop's (mode, input) for the validated ``action``."""
+    def apply_plant_events(self) -> float:
+        """The plant-side changes due at the start of this policy period (faults starting, the
+        gust starting or ending), made in the MuJoCo model/data before the loop runs; returns the
+        time of the next one (inf: none). Between the two nothing changes, so the core calls
+        this only when the loop's time has reached it."""
         time = self.loop.time
         if self._faults.pending:
             self._faults.update(time)
-        gust_on = self.episode.wind.gust_active(time)
+        wind = self.episode.wind
+        gust_on = wind.gust_active(time)
         if gust_on != self._gust_on or not self._wind_applied:
             # the force only changes when the gust starts or ends (reset clears it in MjData)
-            self.plant.set_platform_disturbance(self.episode.wind.force(time))
+            self.plant.set_platform_disturbance(wind.force(time))
             self._wind_applied = True
         self._gust_on = gust_on
-        return self.action_mode.loop_input(action)
+        # gust_active is gust_start <= t < gust_end
+        gust_change = wind.gust_end if gust_on else (wind.gust_start if time < wind.gust_start else np.inf)
+        return min(self._faults.next_onset, gust_change)
 
     def references(self) -> tuple[np.ndarray, np.ndarray]:
         """The reference row at the loop's time and at the look-ahead (the trajectory-output order)."""
-        return self.loop.reference_row(), self._lookahead.row(self.loop.time)
+        return self.loop.reference_row(), self.lookahead.row(self.loop.time)
 
     def vehicle_in_contact(self) -> bool:
         """Whether a vehicle collision geom touches anything now (the ``"collision"`` check)."""
@@ -206,6 +213,8 @@ class World:
 
     def active_faults(self) -> dict:
         """``info["faults"]``: the faults acting in the period that just ran, name -> parameters."""
+        if not (self._faults.active or self._gust_on):  # the common case: nothing to copy
+            return {}
         faults = self._faults.info()
         if self._gust_on:  # the gust acted during the period that just ran
             wind = self.episode.wind
@@ -287,15 +296,23 @@ class ODQuadCore:
         self.policy_rate_hz = first.policy_rate_hz
         self.control_steps_per_action = first.control_steps_per_action
         self.max_episode_steps = first.max_episode_steps
+        # one action mode maps every world's action (each world's filter state a row of it)
+        self.action_mode = make_action_mode(action_mode, first.config, first.loop.actuator_lower,
+                                            first.loop.actuator_upper, self.size)
+        for world in self.worlds:
+            world.action_mode = self.action_mode
         self.batch = BatchedClosedLoop([world.loop for world in self.worlds])
-        self.held = np.stack([world.held for world in self.worlds])
         self._bind_rows()
         self.observations = np.zeros((self.size, self.layout.size), dtype=np.float32)
         self.episode_steps = np.zeros(self.size, dtype=np.int64)  # policy steps of each world's episode
+        # when each world's next plant-side change is due (World.apply_plant_events); -inf: at once
+        self.next_plant_event = np.full(self.size, -np.inf)
 
     def _bind_rows(self) -> None:
-        for row, world in zip(self.held, self.worlds):
-            world.held = row  # each world's observation and info read its row
+        # each world's observation and info read its row of held; the look-ahead tables are stacked
+        # as the batch stacks the loops' own (the values as they are now)
+        stack_rows(self.worlds, ("held",), self)
+        stack_rows([world.lookahead for world in self.worlds], SAMPLER_STACKED, self, "ahead_")
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
@@ -308,6 +325,8 @@ class ODQuadCore:
         errors = np.zeros((self.size, ERRORS.size))
         raw = np.empty(self.layout.size)
         rows = np.asarray(rows, dtype=np.int64)
+        self.action_mode.reset(rows)
+        self.next_plant_event[rows] = -np.inf
         for e in rows:
             world = self.worlds[e]
             world.reset(generators[e])
@@ -328,21 +347,17 @@ class ODQuadCore:
         """
         n = self.size
         rows = np.flatnonzero(active)
-        modes = np.zeros(n, dtype=np.int64)
-        inputs = np.zeros((n, ACTION_SIZE))
-        for e in rows:
-            modes[e], inputs[e] = self.worlds[e].begin_period(actions[e])
-        references = np.zeros((n, kernels.REFERENCE_WIDTH))
-        ahead = np.zeros((n, kernels.REFERENCE_WIDTH))
+        for e in rows[self.batch.time[rows] >= self.next_plant_event[rows]]:
+            self.next_plant_event[e] = self.worlds[e].apply_plant_events()
+        modes, inputs = self.action_mode.loop_inputs(actions, rows)
         collision = np.zeros(n, dtype=bool)
         try:
             period = self.batch.run(self.control_steps_per_action, modes, inputs, active)
+            for e in rows[period.failed[rows]]:
+                self.worlds[e].mark_failed(f"plant instability: {period.warnings[e]}")
+            references, ahead = self.references(rows)
             for e in rows:
-                world = self.worlds[e]
-                if period.failed[e]:
-                    world.mark_failed(f"plant instability: {period.warnings[e]}")
-                references[e], ahead[e] = world.references()
-                collision[e] = world.vehicle_in_contact()
+                collision[e] = self.worlds[e].vehicle_in_contact()
         except BaseException as error:
             # A trajectory callable returned a bad value (ValueError) or raised anything
             # else (its own bug, KeyboardInterrupt) during the period or the look-ahead:
@@ -372,6 +387,32 @@ class ODQuadCore:
         self.episode_steps += active
         truncated = active & ~terminated & (self.episode_steps >= self.max_episode_steps)
         return CoreStep(self.observations, rewards, terminated, truncated, self.infos(rows, errors, terms, codes))
+
+    def references(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, REFERENCE_WIDTH) reference rows of the worlds ``rows`` at their loops' time and at the
+        look-ahead (zeros elsewhere): :meth:`World.references` of each, answered from the stacked
+        tables where they hold the row (Python only where a table is refilled)."""
+        time = self.batch.time[rows]
+        references = np.zeros((self.size, kernels.REFERENCE_WIDTH))
+        ahead = np.zeros((self.size, kernels.REFERENCE_WIDTH))
+        # the loop's cursor points at the next period's first row
+        position = self.batch.reference_position
+        cursor = position[rows, 0]
+        held = (cursor < position[rows, 1]) & (
+            self.batch.reference_times[rows, np.minimum(cursor, REFERENCE_CHUNK - 1)] == time)
+        references[rows[held]] = self.batch.reference_table[rows[held], cursor[held]]
+        for e in rows[~held]:
+            references[e] = self.worlds[e].loop.reference_row()
+        # the look-ahead's cursor is at the last period's end: the clock has moved one period on
+        position = self.ahead_position
+        index = position[rows, 0] + self.control_steps_per_action
+        held = (index < position[rows, 1]) & (self.ahead_times[rows, np.minimum(index, REFERENCE_CHUNK - 1)] == time)
+        position[rows[held], 0] = index[held]
+        ahead[rows[held]] = self.ahead_table[rows[held], index[held]]
+        for e in rows[~held]:
+            world = self.worlds[e]
+            ahead[e] = world.lookahead.row(world.loop.time)
+        return references, ahead
 
     # ------------------------------------------------------------------- info
     def infos(self, rows: np.ndarray, errors: np.ndarray, terms: np.ndarray, codes: np.ndarray) -> dict[str, Any]:

@@ -7,13 +7,16 @@ arrays and points each loop's own arrays at its row, so everything a single loop
 (reset, noise changes, properties) keeps working and writes into the batch. One
 :meth:`run` is then one call of :func:`loop_kernels.run_batch`, which runs every loop's
 sensors, observer, controller, allocation, saturation and MuJoCo's C ``mj_step`` on its
-own ``MjData``, the loops spread over the cores by Numba's threads (a batch of one
-loop runs that loop's own :meth:`FastClosedLoop.run_input`: same results, no thread pool).
+own ``MjData``, the loops spread over the cores by Numba's threads (a batch of one loop
+runs in the calling thread: same results, no thread pool).
 
-Per loop and period, Python only samples the reference and the sensor noise (each loop
-from its own generators, so the streams are those of the single loop) and reacts to the
-rare events: a grasp (welding the object, then the loop continues from the next step)
-and a MuJoCo warning. ``tests/test_vector.py`` holds the batch equal to the single loops.
+The loops' reference rows and sensor draws, made ahead in tables of a second of control
+steps, are stacked too: the compiled call reads each loop's rows where its cursor points,
+and Python only refills a loop's table when it runs out (once a second of simulated time,
+each loop from its own trajectory and generators, so the streams are those of the single
+loop) and reacts to the rare events: a grasp (welding the object, then the loop continues
+from the next step) and a MuJoCo warning. ``tests/test_vector.py`` holds the batch equal
+to the single loops.
 """
 
 from __future__ import annotations
@@ -23,12 +26,28 @@ from dataclasses import dataclass
 import numpy as np
 
 from odquad_gym.fast import loop_kernels as kernels
-from odquad_gym.fast.closed_loop import FastClosedLoop
+from odquad_gym.fast.closed_loop import NOISE_CHUNK, REFERENCE_CHUNK, FastClosedLoop
 from odquad_gym.fast.mujoco_c import POINTERS, c_mj_step, pointer_row
 from odquad_gym.plant import PlantInstabilityError
 
 # the FastClosedLoop arrays that become rows of the batch's stacked buffers
-_STACKED = ("packed_params", "constants", "state", "work", "scratch", "indices")
+_STACKED = ("packed_params", "constants", "state", "work", "scratch", "indices", "noise_table", "noise_position")
+# the state's sums over a period (its summary), zeroed at its start as FastClosedLoop.run_input does
+_PERIOD_SUMS = tuple(kernels.STATE.window(field) for field in ("APPLIED_SUM", "WRENCH_SUM", "SATURATION_SUM"))
+# and those of each loop's reference sampler (fast.closed_loop.ReferenceSampler)
+SAMPLER_STACKED = ("times", "table", "position")
+
+
+def stack_rows(objects: list, names: tuple[str, ...], owner=None, prefix: str = "") -> None:
+    """Stack each array attribute ``name`` of ``objects`` into one (N, ...) array, set as
+    ``prefix + name`` on ``owner``, and point every object's attribute at its row (the object
+    then reads and writes its row of the stack)."""
+    for name in names:
+        stacked = np.stack([getattr(item, name) for item in objects])
+        if owner is not None:
+            setattr(owner, prefix + name, stacked)
+        for row, item in zip(stacked, objects):
+            setattr(item, name, row)
 
 
 @dataclass
@@ -57,80 +76,97 @@ class BatchedClosedLoop:
         self._last_step = np.zeros(self.size, dtype=np.int64)
 
     def _stack(self) -> None:
-        """Stack the loops' buffers (their values now) and point each loop at its row; find MuJoCo's C step."""
-        for name in _STACKED:
-            stacked = np.stack([getattr(loop, name) for loop in self.loops])
-            setattr(self, name, stacked)
-            for row, loop in zip(stacked, self.loops):
-                setattr(loop, name, row)  # the loop now reads and writes its row of the batch
+        """Stack the loops' buffers and tables (their values now) and point each loop at its row; find MuJoCo's C step."""
+        stack_rows(self.loops, _STACKED, self)
+        stack_rows([loop.reference_sampler for loop in self.loops], SAMPLER_STACKED, self, "reference_")
         rows = [pointer_row(loop.plant.model, loop.plant.data) for loop in self.loops]
         self._mj_step = c_mj_step()
-        # one loop runs its own period (FastClosedLoop.run_input, the same results): the
-        # threads of one compiled call of the batch only pay from two loops on
-        self.compiled = self.size > 1 and self._mj_step is not None and all(row is not None for row in rows)
+        self.compiled = self._mj_step is not None and all(row is not None for row in rows)
         self.pointers = np.stack(rows) if self.compiled else np.zeros((self.size, POINTERS.size), dtype=np.int64)
+        # the threads of one compiled call only pay from two loops on
+        self._kernel = kernels.run_batch if self.size > 1 else kernels.run_batch_serial
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for name in ("_mj_step", "pointers", *_STACKED):  # a C function and addresses; rows that unpickle as copies
-            state.pop(name)
+        for name in ("_mj_step", "_kernel", "pointers", *_STACKED, *("reference_" + n for n in SAMPLER_STACKED)):
+            state.pop(name)  # a C function and addresses; rows that unpickle as copies
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
         self._stack()
 
+    @property
+    def time(self) -> np.ndarray:
+        """(N,) each loop's time, s (a view)."""
+        return self.state[:, kernels.S.TIME]
+
     def run(self, n_steps: int, modes: np.ndarray, policy_inputs: np.ndarray, active: np.ndarray) -> BatchedPeriod:
-        """``n_steps`` control steps of every ``active`` loop, loop e with input ``policy_inputs[e]``
-        in mode ``modes[e]`` (``loop_kernels.MODE_*``). Like :meth:`FastClosedLoop.run`, but a
-        MuJoCo warning is reported in the result instead of raised."""
+        """``n_steps`` (at most ``NOISE_CHUNK``) control steps of every ``active`` loop, loop e with input
+        ``policy_inputs[e]`` in mode ``modes[e]`` (``loop_kernels.MODE_*``). Like :meth:`FastClosedLoop.run`,
+        but a MuJoCo warning is reported in the result instead of raised."""
         n = self.size
         steps = np.zeros(n, dtype=np.int64)
         failed = np.zeros(n, dtype=bool)
         warnings = [""] * n
         if not active.any():
             return BatchedPeriod(steps, failed, warnings)
+        if n_steps > NOISE_CHUNK:
+            raise ValueError(f"n_steps: a batch runs periods of at most {NOISE_CHUNK} control steps, got {n_steps}")
         modes = np.ascontiguousarray(modes, dtype=np.int64)
         policy_inputs = np.ascontiguousarray(policy_inputs, dtype=np.float64)
         if not self.compiled:
             return self._run_each(n_steps, modes, policy_inputs, active, steps, failed, warnings)
-        references = np.zeros((n, n_steps, kernels.REFERENCE_WIDTH))
-        noise = np.ones((n, n_steps, kernels.NOISE_WIDTH))
-        for e in np.flatnonzero(active):
-            loop = self.loops[e]
-            references[e] = loop.reference_rows(n_steps)
-            noise[e] = loop.noise_rows(n_steps)
-        for field in ("APPLIED_SUM", "WRENCH_SUM", "SATURATION_SUM"):
-            self.state[active, kernels.STATE.window(field)] = 0.0
+        reference_start, noise_start = self._take_rows(n_steps, active)
+        for window in _PERIOD_SUMS:
+            self.state[active, window] = 0.0
         start = np.where(active, 0, n_steps).astype(np.int64)
         while True:
-            kernels.run_batch(
-                self._mj_step, self.pointers, start, n_steps, noise, references, policy_inputs, modes,
-                self.packed_params, self.constants, self.state, self.work, self.scratch, self.indices,
-                self._status, self._last_step,
+            self._kernel(
+                self._mj_step, self.pointers, start, n_steps, self.noise_table, noise_start, self.reference_table,
+                reference_start, policy_inputs, modes, self.packed_params, self.constants, self.state, self.work,
+                self.scratch, self.indices, self._status, self._last_step,
             )  # fmt: skip
             running = start < n_steps
+            steps[running] = n_steps
             again = np.zeros(n, dtype=bool)
-            for e in np.flatnonzero(running):
+            for e in np.flatnonzero(running & (self._status != kernels.STATUS_OK)):
                 status, k = self._status[e], self._last_step[e]
                 loop = self.loops[e]
                 if status == kernels.STATUS_WARNING:
                     failed[e], steps[e] = True, k
                     warnings[e] = loop.plant.warning_summary()
-                elif status == kernels.STATUS_GRASP:
+                else:  # STATUS_GRASP
                     loop.plant.grasp()
                     loop.grasp_time = loop.time
                     again[e] = k + 1 < n_steps
-                    steps[e] = n_steps
-                else:
-                    steps[e] = n_steps
             if not again.any():
                 break
             start = np.where(again, self._last_step + 1, n_steps).astype(np.int64)
         return BatchedPeriod(steps, failed, warnings)
 
+    def _take_rows(self, n_steps: int, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The first reference row and sensor draw of this period in each active loop's table, the
+        loops' cursors moved past them: :meth:`FastClosedLoop.reference_rows` and ``noise_rows``,
+        the loops whose tables hold the rows answered without a Python call."""
+        rows = np.flatnonzero(active)
+        position = self.reference_position
+        cursor = position[rows, 0]
+        held = (cursor + n_steps <= position[rows, 1]) & (
+            self.reference_times[rows, np.minimum(cursor, REFERENCE_CHUNK - 1)] == self.state[rows, kernels.S.TIME])
+        position[rows[held], 0] += n_steps
+        for e in rows[~held]:  # a new chunk (once a second), or the loop's clock moved otherwise
+            self.loops[e].reference_rows(n_steps)
+        noise = self.noise_position
+        for e in rows[noise[rows, 1] - noise[rows, 0] < n_steps]:
+            self.loops[e].prepare_noise(n_steps)
+        reference_start = np.where(active, position[:, 0] - n_steps, 0)
+        noise_start = np.where(active, noise[:, 0], 0)
+        noise[rows, 0] += n_steps
+        return reference_start, noise_start
+
     def _run_each(self, n_steps, modes, policy_inputs, active, steps, failed, warnings) -> BatchedPeriod:
-        """One loop, or where MuJoCo's C function cannot be reached: each loop's own run, one after another."""
+        """Where MuJoCo's C function cannot be reached: each loop's own run, one after another."""
         for e in np.flatnonzero(active):
             loop = self.loops[e]
             try:

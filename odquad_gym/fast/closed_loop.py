@@ -42,54 +42,67 @@ class ReferenceSampler:
     loop reaches; ``offset`` shifts every time (the observation's look-ahead). A plain
     callable (no vectorised ``sample``) is validated call by call: only the rows asked
     for are sampled, so a bad value raises at the policy step that meets it.
+
+    The rows live in a table of ``REFERENCE_CHUNK`` rows (``times``, ``table`` and
+    ``position`` = [cursor, rows held]), public so that a batch can stack the tables of N
+    samplers and read every world's rows from the stacked arrays
+    (:class:`~odquad_gym.fast.batch.BatchedClosedLoop`); a request longer than the table
+    is sampled and returned without being kept.
     """
 
     def __init__(self, trajectory, period: float, offset: float = 0.0) -> None:
-        self.trajectory = trajectory
         self.period = float(period)
         self.offset = float(offset)
+        self.times = np.zeros(REFERENCE_CHUNK)
+        self.table = np.zeros((REFERENCE_CHUNK, kernels.REFERENCE_WIDTH))
+        self.position = np.zeros(2, dtype=np.int64)  # [cursor, rows held]
+        self.set_trajectory(trajectory)
+
+    def set_trajectory(self, trajectory) -> None:
+        """Sample ``trajectory`` from now on (the rows held are dropped; the table is kept)."""
+        self.trajectory = trajectory
         self._vectorized = callable(getattr(trajectory, "sample", None))
-        self._times = np.empty(0)
-        self._rows = np.empty((0, kernels.REFERENCE_WIDTH))
-        self._cursor = 0
+        self.position[:] = 0
 
     def rows(self, time: float, n_steps: int, advance: bool = True) -> np.ndarray:
         """The rows at ``time``, ``time + period``, ... (``n_steps`` of them, plus ``offset``)."""
         start = self._locate(time)
         stop = start + n_steps
-        if start < 0 or stop > len(self._times):
+        if start < 0 or stop > self.position[1]:
             count = max(n_steps, REFERENCE_CHUNK) if self._vectorized else n_steps
             increments = np.full(count, self.period)
             increments[0] = time
-            self._times = np.add.accumulate(increments)
-            sample_times = self._times + self.offset if self.offset else self._times
-            self._rows = np.ascontiguousarray(np.hstack(sample(self.trajectory, sample_times)))
+            times = np.add.accumulate(increments)
+            rows = np.hstack(sample(self.trajectory, times + self.offset if self.offset else times))
+            if count > len(self.times):  # longer than the table: returned, not kept
+                self.position[:] = 0
+                return np.ascontiguousarray(rows[:n_steps])
+            self.times[:count], self.table[:count] = times, rows
+            self.position[1] = count
             start, stop = 0, n_steps
-        self._cursor = stop if advance else start
-        return self._rows[start:stop]
+        self.position[0] = stop if advance else start
+        return self.table[start:stop]
 
     def row(self, time: float) -> np.ndarray:
         """The row at ``time`` (:meth:`rows` of one, without advancing)."""
-        cursor = self._cursor
-        if cursor < len(self._times) and self._times[cursor] == time:
-            return self._rows[cursor]
         index = self._locate(time)
         if index >= 0:
-            self._cursor = index
-            return self._rows[index]
+            self.position[0] = index
+            return self.table[index]
         return self.rows(time, 1, advance=False)[0]
 
     def _locate(self, time: float) -> int:
-        """The index of ``time`` on the sampled grid (the cursor, or the step the clock has moved
+        """The index of ``time`` among the rows held (the cursor, or the step the clock has moved
         on to since), or -1."""
-        times = self._times
-        if not len(times):
+        cursor, held = int(self.position[0]), int(self.position[1])
+        if not held:
             return -1
-        if self._cursor < len(times) and times[self._cursor] == time:
-            return self._cursor
-        cursor = min(self._cursor, len(times) - 1)
+        times = self.times
+        if cursor < held and times[cursor] == time:
+            return cursor
+        cursor = min(cursor, held - 1)
         index = cursor + round((time - times[cursor]) / self.period)
-        return index if 0 <= index < len(times) and times[index] == time else -1
+        return index if 0 <= index < held and times[index] == time else -1
 
 
 def loop_constants(plant: ODQuadPlant, controller: TwoLoopController, observer: MomentumObserver, sensor: SensorModel) -> np.ndarray:
@@ -125,6 +138,10 @@ class FastClosedLoop:
         self.controller_config = controller.config
         self.sensor = sensor
         self.control_period = plant.timestep
+        # the reference rows and the sensor draws made ahead: tables a BatchedClosedLoop stacks
+        self.reference_sampler = ReferenceSampler(trajectory, self.control_period)
+        self.noise_table = np.zeros((NOISE_CHUNK, kernels.NOISE_WIDTH))
+        self.noise_position = np.zeros(2, dtype=np.int64)  # [next row, rows drawn]
         self.trajectory = trajectory  # the setter clears the cached reference
         self.grasp_rule = grasp_rule
         self.physics_substeps = 1
@@ -147,7 +164,6 @@ class FastClosedLoop:
         self.grasp_time: float | None = None
         self.last_period = PeriodSummary(0, np.zeros(6), np.zeros(6), np.zeros(6), np.zeros(6))
         self._c_stepping_requested = c_stepping
-        self._noise_rows = np.empty((0, kernels.NOISE_WIDTH))
         self._bind_views()
 
     def _bind_views(self) -> None:
@@ -188,7 +204,7 @@ class FastClosedLoop:
     @trajectory.setter
     def trajectory(self, trajectory) -> None:
         self._trajectory = trajectory
-        self._sampler = ReferenceSampler(trajectory, self.control_period)
+        self.reference_sampler.set_trajectory(trajectory)
 
     @property
     def actuator_lower(self) -> np.ndarray:
@@ -228,7 +244,7 @@ class FastClosedLoop:
     def seed_sensor(self, seed: int) -> None:
         """Give the sensor model fresh generators (the env draws the seed per episode)."""
         self.sensor.reseed(seed)
-        self._noise_rows = np.empty((0, kernels.NOISE_WIDTH))
+        self.noise_position[:] = 0
 
     @staticmethod
     def _check_latency(samples: int) -> None:
@@ -241,20 +257,35 @@ class FastClosedLoop:
         self._check_latency(noise.latency_samples(self.sensor.sample_period))
         self.sensor.set_noise(noise)
         kernels.CONSTANTS.fill(self.constants, self._parts, group="sensor")
-        self._noise_rows = np.empty((0, kernels.NOISE_WIDTH))  # the fault draws may have changed
+        self.noise_position[:] = 0  # the fault draws may have changed
 
     @property
     def sensor_noise(self) -> SensorNoise:
         return self.sensor.noise
 
     def noise_rows(self, n_steps: int) -> np.ndarray:
-        """The next ``n_steps`` rows of sensor draws (:data:`loop_kernels.NOISE_WIDTH` each), consumed. Drawn NOISE_CHUNK rows ahead: a generator's stream
-        is the same drawn in one block or row by row, so the values are those of per-step draws."""
-        if len(self._noise_rows) < n_steps:
-            fresh = self._draw_noise(max(n_steps, NOISE_CHUNK) - len(self._noise_rows))
-            self._noise_rows = np.concatenate([self._noise_rows, fresh])
-        rows, self._noise_rows = self._noise_rows[:n_steps], self._noise_rows[n_steps:]
-        return rows
+        """The next ``n_steps`` rows of sensor draws (:data:`loop_kernels.NOISE_WIDTH` each), consumed."""
+        if n_steps > len(self.noise_table):  # longer than the table: the rows held and fresh ones, returned
+            start, held = self.noise_position
+            rows = np.concatenate([self.noise_table[start:held], self._draw_noise(n_steps - (held - start))])
+            self.noise_position[:] = 0
+            return rows
+        start = self.prepare_noise(n_steps)
+        self.noise_position[0] = start + n_steps
+        return self.noise_table[start : start + n_steps]
+
+    def prepare_noise(self, n_steps: int) -> int:
+        """Make sure the table holds ``n_steps`` rows not yet used (``n_steps`` <= NOISE_CHUNK);
+        returns the first one's index. Drawn NOISE_CHUNK rows ahead: a generator's stream is the
+        same drawn in one block or row by row, so the values are those of per-step draws."""
+        start, held = (int(value) for value in self.noise_position)
+        if held - start >= n_steps:
+            return start
+        left = held - start  # the unused rows move to the front, the fresh draws follow them
+        self.noise_table[:left] = self.noise_table[start:held]
+        self.noise_table[left:NOISE_CHUNK] = self._draw_noise(NOISE_CHUNK - left)
+        self.noise_position[:] = (0, NOISE_CHUNK)
+        return 0
 
     def _draw_noise(self, n_steps: int) -> np.ndarray:
         noise = np.empty((n_steps, kernels.NOISE_WIDTH))
@@ -291,11 +322,11 @@ class FastClosedLoop:
     def reference_rows(self, n_steps: int) -> np.ndarray:
         """Reference rows (:data:`loop_kernels.REFERENCE_WIDTH`) of the next ``n_steps`` steps from
         the loop's time; the next call continues after them."""
-        return self._sampler.rows(self.time, n_steps)
+        return self.reference_sampler.rows(self.time, n_steps)
 
     def reference_row(self) -> np.ndarray:
         """The reference row at the loop's current time (after a period: the next period's first row)."""
-        return self._sampler.row(self.time)
+        return self.reference_sampler.row(self.time)
 
     def run(
         self, n_steps: int, correction: np.ndarray | None = None, command: np.ndarray | None = None
@@ -323,13 +354,13 @@ class FastClosedLoop:
         kernels.control(references[0], policy_input, mode, self.buffers, self._ctrl)
         stepper = self._run_in_c if self._c_step is not None else self._run_in_python
         stepper(n_steps, noise, references, policy_input, mode)
-        self.last_period = self._summary(n_steps)
+        self.last_period = self.period_summary(n_steps)
         return self.last_period
 
     def _react(self, status: int, k: int) -> None:
         """After step k: raise on a MuJoCo warning, weld the object when the grasp rule fired."""
         if status == kernels.STATUS_WARNING:
-            self.last_period = self._summary(k, failed=True)
+            self.last_period = self.period_summary(k, failed=True)
             raise PlantInstabilityError(self.plant.warning_summary())
         if status == kernels.STATUS_GRASP:
             self.plant.grasp()
@@ -357,7 +388,11 @@ class FastClosedLoop:
             self._react(status, k)
             start = k + 1
 
-    def _summary(self, steps: int, failed: bool = False) -> PeriodSummary:
+    def period_summary(self, steps: int, failed: bool = False) -> PeriodSummary:
+        """The summary of the period that ran last, ``steps`` steps of it completed (``failed``: the
+        next one warned), from the sums the kernels keep: what :meth:`run` returns, and what a
+        period run by a :class:`~odquad_gym.fast.batch.BatchedClosedLoop` amounts to (the batch
+        leaves ``last_period`` as the loop's own last run left it)."""
         s = self.state
         applied = s[kernels.S.APPLIED : kernels.S.APPLIED + 6].copy()
         total = s[kernels.S.APPLIED_SUM : kernels.S.APPLIED_SUM + 6] - (applied if failed else 0.0)

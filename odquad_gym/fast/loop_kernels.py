@@ -707,27 +707,47 @@ def run_steps(mj_step, model_address, data_address, start, n_steps, physics, noi
     return STATUS_OK, last
 
 
-@njit(cache=True, fastmath=False, parallel=True, nogil=True)
-def run_batch(mj_step, pointers, start, n_steps, noise, references, policy_input, mode,
-              params, constants, state, work, scratch, indices, status, last_step):
-    """:func:`run_steps` of N loops at once, spread over the cores (each loop's data is its own;
-    MuJoCo's C ``mj_step`` runs without the GIL).
+@njit(cache=True, fastmath=False)
+def run_world(e, mj_step, pointers, start, n_steps, noise, noise_start, references, reference_start, policy_input,
+              mode, params, constants, state, work, scratch, indices, status, last_step):
+    """:func:`run_steps` of loop e of a batch (:func:`run_batch`), its arrays row e of the stacked buffers.
 
     Loop e runs steps ``start[e]`` .. ``n_steps - 1`` (none when ``start[e] >= n_steps``),
-    computing the period's first control when ``start[e] == 0``; its arrays are row e of
-    the stacked buffers and of ``noise``/``references`` (N, n_steps, width), its MjData
-    the :data:`~odquad_gym.fast.mujoco_c.POINTERS` row e. Writes ``status[e]`` and
-    ``last_step[e]`` as :func:`run_steps` returns them.
+    computing the period's first control when ``start[e] == 0``; its sensor draws are rows
+    ``noise_start[e]`` on of ``noise[e]``, its reference rows ``reference_start[e]`` on of
+    ``references[e]`` (the stacked tables the loops draw ahead), its MjData the
+    :data:`~odquad_gym.fast.mujoco_c.POINTERS` row e. Writes ``status[e]`` and ``last_step[e]``
+    as :func:`run_steps` returns them.
     """
+    if start[e] >= n_steps:
+        return
+    row = pointers[e]
+    physics = physics_views(row)
+    buffers = (params[e], constants[e], state[e], work[e], scratch[e], indices[e])
+    draws = noise[e, noise_start[e] : noise_start[e] + n_steps]
+    rows = references[e, reference_start[e] : reference_start[e] + n_steps]
+    if start[e] == 0:
+        control(rows[0], policy_input[e], mode[e], buffers, physics[2])
+    result, k = run_steps(mj_step, row[P.MODEL], row[P.DATA], start[e], n_steps, physics, draws, rows,
+                          policy_input[e], mode[e], buffers)
+    status[e] = result
+    last_step[e] = k
+
+
+@njit(cache=True, fastmath=False, parallel=True, nogil=True)
+def run_batch(mj_step, pointers, start, n_steps, noise, noise_start, references, reference_start, policy_input, mode,
+              params, constants, state, work, scratch, indices, status, last_step):
+    """:func:`run_world` of N loops at once, spread over the cores (each loop's data is its own;
+    MuJoCo's C ``mj_step`` runs without the GIL)."""
     for e in prange(pointers.shape[0]):
-        if start[e] >= n_steps:
-            continue
-        row = pointers[e]
-        physics = physics_views(row)
-        buffers = (params[e], constants[e], state[e], work[e], scratch[e], indices[e])
-        if start[e] == 0:
-            control(references[e, 0], policy_input[e], mode[e], buffers, physics[2])
-        result, k = run_steps(mj_step, row[P.MODEL], row[P.DATA], start[e], n_steps, physics, noise[e],
-                              references[e], policy_input[e], mode[e], buffers)
-        status[e] = result
-        last_step[e] = k
+        run_world(e, mj_step, pointers, start, n_steps, noise, noise_start, references, reference_start, policy_input,
+                  mode, params, constants, state, work, scratch, indices, status, last_step)
+
+
+@njit(cache=True, fastmath=False)
+def run_batch_serial(mj_step, pointers, start, n_steps, noise, noise_start, references, reference_start, policy_input,
+                     mode, params, constants, state, work, scratch, indices, status, last_step):
+    """:func:`run_batch` in this thread, one loop after another: a batch of one pays no thread pool."""
+    for e in range(pointers.shape[0]):
+        run_world(e, mj_step, pointers, start, n_steps, noise, noise_start, references, reference_start, policy_input,
+                  mode, params, constants, state, work, scratch, indices, status, last_step)
