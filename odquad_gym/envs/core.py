@@ -40,7 +40,7 @@ from odquad_gym.envs.observation import default_layout
 from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
 from odquad_gym.envs.step_kernel import ERRORS, HELD
 from odquad_gym.fast import loop_kernels as kernels
-from odquad_gym.fast.batch import BatchedClosedLoop, SAMPLER_STACKED, stack_rows
+from odquad_gym.fast.batch import SAMPLER_STACKED, BatchedClosedLoop, stack_rows
 from odquad_gym.fast.closed_loop import REFERENCE_CHUNK, ReferenceSampler, build_loop
 from odquad_gym.faults import FaultInjector
 from odquad_gym.params import ODQuadParams
