@@ -296,14 +296,17 @@ def test_the_batched_evaluation_runs_the_same_episodes_as_one_by_one():
         assert entry["episodes"] == batched["agents"][name]["episodes"], name
 
 
-def test_the_batch_without_the_compiled_mujoco_call_steps_the_same():
-    """Where MuJoCo's C function cannot be reached, the batch steps each loop from Python: same results."""
-    envs = [gym.make_vec("ODQuad-GraspTransport-v0", num_envs=2) for _ in range(2)]
+@pytest.mark.parametrize(("env_id", "steps"), [("ODQuad-GraspTransport-v0", 120), ("ODQuad-Hover-Full-v0", 1200)])
+def test_the_batch_without_the_compiled_mujoco_call_steps_the_same(env_id, steps):
+    """Where MuJoCo's C function cannot be reached, the batch steps each loop from Python (each loop's
+    own reference_rows and noise_rows): the same results as the compiled batch, which reads the
+    rows from the stacked tables by cursor; 2.4 s, so both tables are refilled twice."""
+    envs = [gym.make_vec(env_id, num_envs=2) for _ in range(2)]
     envs[1].unwrapped.batch.compiled = False
     for env in envs:
         env.reset(seed=8)
     rng = np.random.default_rng(1)
-    for _ in range(40):
-        action = rng.uniform(-1, 1, (2, 6))
+    for _ in range(steps):
+        action = rng.uniform(-0.2, 0.2, (2, 6)) + (0.0 if "Full" not in env_id else HOLD)
         (obs_a, rew_a, *_), (obs_b, rew_b, *_) = (env.step(action) for env in envs)
         assert np.array_equal(obs_a, obs_b) and np.array_equal(rew_a, rew_b)
