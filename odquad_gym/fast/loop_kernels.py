@@ -36,11 +36,11 @@ from numba import njit, prange
 from odquad_gym.fast.layout import Field, Layout
 from odquad_gym.fast.model_kernels import (
     N_COORDS,
-    contact_jacobian_into,
+    P_CONTACT,
     coriolis_matrix_into,
-    generalized_force_into,
+    generalized_force_of,
     joint_rotations,
-    mass_gravity_into,
+    mass_gravity_of,
     platform_rotation,
 )
 from odquad_gym.fast.mujoco_c import P, physics_views
@@ -158,12 +158,10 @@ class LoopParts(NamedTuple):
 SCRATCH = Layout("scratch rows", [
     Field("MASS", N_COORDS, "M(q), 8 x 8"),
     Field("CORIOLIS", N_COORDS, "C(q, qd), 8 x 8"),
-    Field("JACOBIAN", 6, "contact Jacobian J_C, 6 x 8"),
-    Field("NORMAL", 6, "J_C J_C^T in the first 6 columns"),
     Field("GRAVITY", 1, "g(q)"),
     Field("VECTOR", 12, "spare vectors, one per row"),
 ])
-B_MASS, B_CORIOLIS, B_JACOBIAN, B_NORMAL, B_GRAVITY, B_VECTOR = SCRATCH.at
+B_MASS, B_CORIOLIS, B_GRAVITY, B_VECTOR = SCRATCH.at
 SCRATCH_ROWS = SCRATCH.size
 SCRATCH_WIDTH = N_COORDS
 
@@ -221,32 +219,6 @@ def _pid(i, gamma, error, error_rate, constants, state):
         + constants[K.KP + i] * error[i]
         + constants[K.KI + i] * state[S.INTEGRAL + i]
     )
-
-
-@njit(cache=True, fastmath=False)
-def _solve_symmetric_positive(matrix, rhs, n, out):
-    """out = matrix^-1 rhs by Cholesky, in place on ``matrix`` (lower triangle)."""
-    for j in range(n):
-        diagonal = matrix[j, j]
-        for k in range(j):
-            diagonal -= matrix[j, k] * matrix[j, k]
-        diagonal = sqrt(diagonal)
-        matrix[j, j] = diagonal
-        for i in range(j + 1, n):
-            value = matrix[i, j]
-            for k in range(j):
-                value -= matrix[i, k] * matrix[j, k]
-            matrix[i, j] = value / diagonal
-    for i in range(n):  # L y = rhs
-        value = rhs[i]
-        for k in range(i):
-            value -= matrix[i, k] * out[k]
-        out[i] = value / matrix[i, i]
-    for i in range(n - 1, -1, -1):  # L^T x = y
-        value = out[i]
-        for k in range(i + 1, n):
-            value -= matrix[k, i] * out[k]
-        out[i] = value / matrix[i, i]
 
 
 @njit(cache=True, fastmath=False)
@@ -327,13 +299,12 @@ def measure(qpos, qvel, noise, constants, state):
     b0 = qvel[3] + sw * noise[11]
     b1 = qvel[4] + sw * noise[12]
     b2 = qvel[5] + sw * noise[13]
-    r0, _ = platform_rotation(state[S.Q : S.Q + 8])
+    r0, pitch_axis = platform_rotation(state[S.Q : S.Q + 8])
     w0 = r0[0] * b0 + r0[1] * b1 + r0[2] * b2
     w1 = r0[3] * b0 + r0[4] * b1 + r0[5] * b2
     w2 = r0[6] * b0 + r0[7] * b1 + r0[8] * b2
-    # RPY rates = T(phi_meas)^-1 omega_world
-    theta, psi = state[S.Q + 4], state[S.Q + 5]
-    ct, st, cp, sp_ = cos(theta), sin(theta), cos(psi), sin(psi)
+    # RPY rates = T(phi_meas)^-1 omega_world; sin(theta), sin(psi), cos(psi) as R0 holds them
+    ct, st, cp, sp_ = cos(state[S.Q + 4]), -r0[6], pitch_axis[1], -pitch_axis[0]
     roll_rate = (cp * w0 + sp_ * w1) / ct
     state[S.QD + 3] = roll_rate
     state[S.QD + 4] = -sp_ * w0 + cp * w1
@@ -391,7 +362,10 @@ def control(reference, policy_input, mode, buffers, ctrl):
     qd = state[S.QD : S.QD + 8]
     mass = scratch[B_MASS : B_MASS + 8]
     gravity = scratch[B_GRAVITY]
-    mass_gravity_into(q, params, work, mass, gravity)
+    # q's rotations, once per step: the model terms, the joint references, the allocation and the observer
+    r0, pitch_axis = platform_rotation(q)  # row-major tuples
+    r1, r2 = joint_rotations(r0, q[6], q[7])
+    mass_gravity_of(r0, pitch_axis, r1, r2, params, work, mass, gravity)
     bias = scratch[B_VECTOR]
     bias[:] = gravity
     if constants[K.CORIOLIS] != 0.0 or constants[K.OBSERVER_CORIOLIS] != 0.0:
@@ -436,8 +410,6 @@ def control(reference, policy_input, mode, buffers, ctrl):
         state[S.FORCE_WORLD + i] = force[i]
 
     # --- joint references from the force direction
-    r0, _ = platform_rotation(q)  # row-major tuples
-    r1, r2 = joint_rotations(r0, q[6], q[7])
     fp = (
         r0[0] * force[0] + r0[3] * force[1] + r0[6] * force[2],
         r0[1] * force[0] + r0[4] * force[1] + r0[7] * force[2],
@@ -497,8 +469,7 @@ def control(reference, policy_input, mode, buffers, ctrl):
         desired[i] = force[i]
 
     # --- allocation: mu_w = T^-T eta_phi; tau_c = eta_delta - [x0, y1]^T mu_w; sigma = N^-1 [f_z; R2^T mu_w]
-    theta, psi = q[4], q[5]
-    ct, st, cp, sp = cos(theta), sin(theta), cos(psi), sin(psi)
+    ct, st, cp, sp = cos(q[4]), -r0[6], pitch_axis[1], -pitch_axis[0]  # sin(theta), psi's as R0 holds them
     m2 = desired[5]
     along = (desired[3] + st * m2) / ct
     moment = (cp * along - sp * desired[4], sp * along + cp * desired[4], m2)
@@ -592,15 +563,46 @@ def control(reference, policy_input, mode, buffers, ctrl):
         thrusts_acting[i] = state[S.ROTOR + i]
         state[S.ROTOR + i] = state[S.ROTOR + i] + rotor_blend * (applied[i] - state[S.ROTOR + i])
     eta = scratch[B_VECTOR + 6]
-    generalized_force_into(q, thrusts_acting, applied[4:6], params, eta)
-    _observer_update(q, qd, eta, mass, gravity, params, constants, state, scratch)
+    generalized_force_of(r0, pitch_axis, r1, r2, thrusts_acting, applied[4:6], params, eta)
+    _observer_update(q, qd, eta, mass, gravity, r0, pitch_axis, params, constants, state, scratch)
 
     for i in range(6):
         ctrl[indices[I_ACTUATORS + i]] = applied[i]
 
 
 @njit(cache=True, fastmath=False)
-def _observer_update(q, qd, eta, mass, gravity, params, constants, state, scratch):
+def _contact_wrench(q, r0, pitch_axis, params, state):
+    """h_C = pinv(J_C^T) r and J_C^T h_C (MomentumObserver.update's least squares, the pseudo-inverse of paper eq. (52)),
+    from the residual r in the state, in closed form.
+
+    J_C = [J6, 0] (the gimbal joints move no platform-fixed contact point), J6 = [[I, B], [0, T]]
+    with T = [x0, R_z(psi) e_y, e_z] the RPY rate axes and B's column j = t_j x p, p = R0 r_c. J6
+    is square and invertible away from the RPY singularity, so pinv(J_C^T) r = J6^-T r[0:6]:
+    f = r[0:3], and T^T mu = r[3:6] - B^T f, whose row j is t_j . mu = r[3 + j] - t_j . (p x f),
+    solved as the controller's mu_w = T^-T eta_phi; and J_C^T h_C = [r[0:6]; 0, 0]. ``r0``,
+    ``pitch_axis``: :func:`platform_rotation` of q."""
+    rc0, rc1, rc2 = params[P_CONTACT], params[P_CONTACT + 1], params[P_CONTACT + 2]
+    p0 = r0[0] * rc0 + r0[1] * rc1 + r0[2] * rc2
+    p1 = r0[3] * rc0 + r0[4] * rc1 + r0[5] * rc2
+    p2 = r0[6] * rc0 + r0[7] * rc1 + r0[8] * rc2
+    f0, f1, f2 = state[S.RESIDUAL], state[S.RESIDUAL + 1], state[S.RESIDUAL + 2]
+    c0, c1, c2 = p1 * f2 - p2 * f1, p2 * f0 - p0 * f2, p0 * f1 - p1 * f0  # p x f
+    v0 = state[S.RESIDUAL + 3] - (r0[0] * c0 + r0[3] * c1 + r0[6] * c2)  # t_0 = x0, column 0 of R0
+    v1 = state[S.RESIDUAL + 4] - (pitch_axis[0] * c0 + pitch_axis[1] * c1)
+    mz = state[S.RESIDUAL + 5] - c2  # t_2 = e_z
+    sp, cp = -pitch_axis[0], pitch_axis[1]
+    along = (v0 - r0[6] * mz) / cos(q[4])  # r0[6] = -sin(theta)
+    wrench = (f0, f1, f2, cp * along - sp * v1, sp * along + cp * v1, mz)
+    for i in range(6):
+        state[S.WRENCH + i] = wrench[i]
+        state[S.WRENCH_SUM + i] += wrench[i]
+        state[S.GENERALIZED + i] = state[S.RESIDUAL + i]
+    state[S.GENERALIZED + 6] = 0.0
+    state[S.GENERALIZED + 7] = 0.0
+
+
+@njit(cache=True, fastmath=False)
+def _observer_update(q, qd, eta, mass, gravity, r0, pitch_axis, params, constants, state, scratch):
     """MomentumObserver.update with eta applied during [k, k+1)."""
     dt = constants[K.DT]
     momentum = scratch[B_VECTOR + 7]
@@ -614,30 +616,7 @@ def _observer_update(q, qd, eta, mass, gravity, params, constants, state, scratc
             innovation = (momentum[i] - state[S.MOMENTUM + i]) / dt - state[S.MODEL_RATE + i]
             residual = state[S.RESIDUAL + i]
             state[S.RESIDUAL + i] = residual + constants[K.OBSERVER_BLEND + i] * (innovation - residual)
-        jacobian = scratch[B_JACOBIAN : B_JACOBIAN + 6]
-        contact_jacobian_into(q, params, jacobian)
-        normal = scratch[B_NORMAL : B_NORMAL + 6]
-        projected = scratch[B_VECTOR + 10]
-        for i in range(6):
-            acc = 0.0
-            for k in range(8):
-                acc += jacobian[i, k] * state[S.RESIDUAL + k]
-            projected[i] = acc
-            for j in range(6):
-                acc = 0.0
-                for k in range(8):
-                    acc += jacobian[i, k] * jacobian[j, k]
-                normal[i, j] = acc
-        wrench = scratch[B_VECTOR + 11]
-        _solve_symmetric_positive(normal, projected, 6, wrench)
-        for i in range(6):
-            state[S.WRENCH + i] = wrench[i]
-            state[S.WRENCH_SUM + i] += wrench[i]
-        for k in range(8):
-            acc = 0.0
-            for i in range(6):
-                acc += jacobian[i, k] * wrench[i]
-            state[S.GENERALIZED + k] = acc
+        _contact_wrench(q, r0, pitch_axis, params, state)
     delay = int(constants[K.OBSERVER_DELAY])
     if delay > 0:  # MomentumObserver's input delay: translational eta of min(delay, samples so far) samples ago
         read = _delay_line(state, S.ETA_HISTORY, S.ETA_COUNT, 3, delay, eta)

@@ -163,6 +163,12 @@ def _kinematics(q, params, rot, axes, h, theta, theta_axes):
     """Rotations, world axes, composite first moments and inertias, Theta_b a_j."""
     r0, pitch_axis = platform_rotation(q)
     r1, r2 = joint_rotations(r0, q[6], q[7])
+    _kinematics_of(r0, pitch_axis, r1, r2, params, rot, axes, h, theta, theta_axes)
+
+
+@njit(cache=True, fastmath=False)
+def _kinematics_of(r0, pitch_axis, r1, r2, params, rot, axes, h, theta, theta_axes):
+    """:func:`_kinematics` from the rotations (:func:`platform_rotation`, :func:`joint_rotations` of q)."""
     for i in range(3):
         for j in range(3):
             rot[i, j] = r0[3 * i + j]
@@ -347,8 +353,16 @@ def mass_matrix_into(q, params, work, out):
 @njit(cache=True, fastmath=False)
 def mass_gravity_into(q, params, work, mass_out, gravity_out):
     """M(q) and g(q) over one pass of the kinematics (what the controller and observer need each step)."""
+    r0, pitch_axis = platform_rotation(q)
+    r1, r2 = joint_rotations(r0, q[6], q[7])
+    mass_gravity_of(r0, pitch_axis, r1, r2, params, work, mass_out, gravity_out)
+
+
+@njit(cache=True, fastmath=False)
+def mass_gravity_of(r0, pitch_axis, r1, r2, params, work, mass_out, gravity_out):
+    """:func:`mass_gravity_into` from q's rotations, for a caller that has them already (the control step)."""
     rot, axes, h, theta, theta_axes, _, _, _ = _views(work)
-    _kinematics(q, params, rot, axes, h, theta, theta_axes)
+    _kinematics_of(r0, pitch_axis, r1, r2, params, rot, axes, h, theta, theta_axes)
     _assemble_mass(params, axes, h, theta_axes, mass_out)
     _assemble_gravity(params, axes, h, gravity_out)
 
@@ -454,14 +468,20 @@ def rotational_axes_into(q, out):
 @njit(cache=True, fastmath=False)
 def generalized_force_into(q, thrusts, joint_torques, params, out):
     """eta (8,) of rotor thrusts sigma (4,) and servo torques tau_c (2,) into out."""
+    r0, pitch_axis = platform_rotation(q)
+    r1, r2 = joint_rotations(r0, q[6], q[7])
+    generalized_force_of(r0, pitch_axis, r1, r2, thrusts, joint_torques, params, out)
+
+
+@njit(cache=True, fastmath=False)
+def generalized_force_of(r0, pitch_axis, r1, r2, thrusts, joint_torques, params, out):
+    """:func:`generalized_force_into` from q's rotations."""
     arm, drag = params[P_ARM], params[P_DRAG]
     # [f_z; mu2] = N sigma with N of params.allocation_matrix, unrolled
     f_z = thrusts[0] + thrusts[1] + thrusts[2] + thrusts[3]
     m0 = arm * (thrusts[1] - thrusts[3])
     m1 = arm * (thrusts[2] - thrusts[0])
     m2 = drag * (thrusts[0] - thrusts[1] + thrusts[2] - thrusts[3])
-    r0, pitch_axis = platform_rotation(q)
-    r1, r2 = joint_rotations(r0, q[6], q[7])
     out[0] = r2[2] * f_z
     out[1] = r2[5] * f_z
     out[2] = r2[8] * f_z
