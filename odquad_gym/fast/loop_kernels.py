@@ -28,7 +28,7 @@ that reads the key) in :data:`CONSTANTS`; the switch then joins ``SWITCHES`` in
 
 from __future__ import annotations
 
-from math import asin, atan2, cos, pi, sin, sqrt
+from math import asin, atan2, cos, pi, sqrt
 from typing import Any, NamedTuple
 
 from numba import njit, prange
