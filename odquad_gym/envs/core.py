@@ -41,7 +41,7 @@ from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
 from odquad_gym.envs.step_kernel import ERRORS, HELD
 from odquad_gym.fast import loop_kernels as kernels
 from odquad_gym.fast.batch import SAMPLER_STACKED, BatchedClosedLoop, stack_rows
-from odquad_gym.fast.closed_loop import REFERENCE_CHUNK, ReferenceSampler, build_loop
+from odquad_gym.fast.closed_loop import ReferenceSampler, build_loop
 from odquad_gym.faults import FaultInjector
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant.plant import VEHICLE_BODIES
@@ -390,28 +390,23 @@ class ODQuadCore:
 
     def references(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, REFERENCE_WIDTH) reference rows of the worlds ``rows`` at their loops' time and at the
-        look-ahead (zeros elsewhere): :meth:`World.references` of each, answered from the stacked
-        tables where they hold the row (Python only where a table is refilled)."""
-        time = self.batch.time[rows]
-        references = np.zeros((self.size, kernels.REFERENCE_WIDTH))
-        ahead = np.zeros((self.size, kernels.REFERENCE_WIDTH))
+        look-ahead (zeros elsewhere): :meth:`World.references` of each, answered by the compiled
+        ``table_rows`` where the stacked tables hold the row (Python only where one is refilled)."""
+        batch, n = self.batch, self.size
+        references = np.zeros((n, kernels.REFERENCE_WIDTH))
+        ahead = np.zeros((n, kernels.REFERENCE_WIDTH))
+        starts, found = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
         # the loop's cursor points at the next period's first row
-        position = self.batch.reference_position
-        cursor = position[rows, 0]
-        held = (cursor < position[rows, 1]) & (
-            self.batch.reference_times[rows, np.minimum(cursor, REFERENCE_CHUNK - 1)] == time)
-        references[rows[held]] = self.batch.reference_table[rows[held], cursor[held]]
-        for e in rows[~held]:
-            references[e] = self.worlds[e].loop.reference_row()
+        if kernels.table_rows(rows, batch.time, 0, 1, 0, batch.reference_position, batch.reference_times, starts,
+                              found, batch.reference_table, references, True):
+            for e in rows[~found[rows]]:
+                references[e] = self.worlds[e].loop.reference_row()
         # the look-ahead's cursor is at the last period's end: the clock has moved one period on
-        position = self.ahead_position
-        index = position[rows, 0] + self.control_steps_per_action
-        held = (index < position[rows, 1]) & (self.ahead_times[rows, np.minimum(index, REFERENCE_CHUNK - 1)] == time)
-        position[rows[held], 0] = index[held]
-        ahead[rows[held]] = self.ahead_table[rows[held], index[held]]
-        for e in rows[~held]:
-            world = self.worlds[e]
-            ahead[e] = world.lookahead.row(world.loop.time)
+        if kernels.table_rows(rows, batch.time, self.control_steps_per_action, 1, 0, self.ahead_position,
+                              self.ahead_times, starts, found, self.ahead_table, ahead, True):
+            for e in rows[~found[rows]]:
+                world = self.worlds[e]
+                ahead[e] = world.lookahead.row(world.loop.time)
         return references, ahead
 
     # ------------------------------------------------------------------- info

@@ -26,14 +26,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from odquad_gym.fast import loop_kernels as kernels
-from odquad_gym.fast.closed_loop import NOISE_CHUNK, REFERENCE_CHUNK, FastClosedLoop
+from odquad_gym.fast.closed_loop import NOISE_CHUNK, FastClosedLoop
 from odquad_gym.fast.mujoco_c import POINTERS, c_mj_step, pointer_row
 from odquad_gym.plant import PlantInstabilityError
 
 # the FastClosedLoop arrays that become rows of the batch's stacked buffers
 _STACKED = ("packed_params", "constants", "state", "work", "scratch", "indices", "noise_table", "noise_position")
-# the state's sums over a period (its summary), zeroed at its start as FastClosedLoop.run_input does
-_PERIOD_SUMS = tuple(kernels.STATE.window(field) for field in ("APPLIED_SUM", "WRENCH_SUM", "SATURATION_SUM"))
+_NO_ROWS = np.zeros((0, kernels.REFERENCE_WIDTH))  # table_rows' output when it gathers none
 # and those of each loop's reference sampler (fast.closed_loop.ReferenceSampler)
 SAMPLER_STACKED = ("times", "table", "position")
 
@@ -118,8 +117,6 @@ class BatchedClosedLoop:
         if not self.compiled:
             return self._run_each(n_steps, modes, policy_inputs, active, steps, failed, warnings)
         reference_start, noise_start = self._take_rows(n_steps, active)
-        for window in _PERIOD_SUMS:
-            self.state[active, window] = 0.0
         start = np.where(active, 0, n_steps).astype(np.int64)
         while True:
             self._kernel(
@@ -148,21 +145,21 @@ class BatchedClosedLoop:
     def _take_rows(self, n_steps: int, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The first reference row and sensor draw of this period in each active loop's table, the
         loops' cursors moved past them: :meth:`FastClosedLoop.reference_rows` and ``noise_rows``,
-        the loops whose tables hold the rows answered without a Python call."""
+        answered by one compiled call where the tables hold the rows (a Python call only for a
+        loop whose table is refilled, once a second)."""
         rows = np.flatnonzero(active)
-        position = self.reference_position
-        cursor = position[rows, 0]
-        held = (cursor + n_steps <= position[rows, 1]) & (
-            self.reference_times[rows, np.minimum(cursor, REFERENCE_CHUNK - 1)] == self.state[rows, kernels.S.TIME])
-        position[rows[held], 0] += n_steps
-        for e in rows[~held]:  # a new chunk (once a second), or the loop's clock moved otherwise
-            self.loops[e].reference_rows(n_steps)
-        noise = self.noise_position
-        for e in rows[noise[rows, 1] - noise[rows, 0] < n_steps]:
-            self.loops[e].prepare_noise(n_steps)
-        reference_start = np.where(active, position[:, 0] - n_steps, 0)
-        noise_start = np.where(active, noise[:, 0], 0)
-        noise[rows, 0] += n_steps
+        reference_start = np.zeros(self.size, dtype=np.int64)
+        noise_start = np.zeros(self.size, dtype=np.int64)
+        found = np.zeros(self.size, dtype=bool)
+        if kernels.table_rows(rows, self.time, 0, n_steps, n_steps, self.reference_position, self.reference_times,
+                              reference_start, found, self.reference_table, _NO_ROWS, False):
+            for e in rows[~found[rows]]:  # a new chunk, or the loop's clock moved otherwise
+                self.loops[e].reference_rows(n_steps)
+                reference_start[e] = self.reference_position[e, 0] - n_steps
+        if kernels.noise_rows(rows, n_steps, self.noise_position, noise_start, found):
+            for e in rows[~found[rows]]:
+                noise_start[e] = self.loops[e].prepare_noise(n_steps)
+                self.noise_position[e, 0] += n_steps
         return reference_start, noise_start
 
     def _run_each(self, n_steps, modes, policy_inputs, active, steps, failed, warnings) -> BatchedPeriod:

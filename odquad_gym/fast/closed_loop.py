@@ -2,8 +2,10 @@
 
 Built from the same parts as the reference (plant, controller, observer, sensor,
 trajectory, grasp rule), it reads their configuration once and then runs the
-control period in :mod:`odquad_gym.fast.loop_kernels`. Per 1 kHz step Python does
-one ``mujoco.mj_step`` and one compiled call; per :meth:`run` it samples the
+control period in :mod:`odquad_gym.fast.loop_kernels`: one compiled call per period,
+the batch's own (``run_batch_serial`` over a batch of this one loop), which calls
+MuJoCo's C ``mj_step`` itself; where that function cannot be reached, Python calls
+``mujoco.mj_step`` and the same kernels step by step. Per :meth:`run` it samples the
 reference and the sensor noise for the whole period at once (the generator yields
 the same stream as the reference's per-step draws).
 
@@ -23,7 +25,7 @@ from odquad_gym.closed_loop import ClosedLoop, PeriodSummary, StepRecord
 from odquad_gym.control import ControllerConfig, MomentumObserver, TwoLoopController
 from odquad_gym.fast import loop_kernels as kernels
 from odquad_gym.fast.model_kernels import FastODQuadModel, make_work, pack_params
-from odquad_gym.fast.mujoco_c import addresses, c_mj_step
+from odquad_gym.fast.mujoco_c import c_mj_step, pointer_row
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import GraspRule, ODQuadPlant, PlantInstabilityError, SceneGeometry
 from odquad_gym.sensors import FAULT_DRAWS, Measurement, SensorModel, SensorNoise, fault_generator
@@ -31,6 +33,9 @@ from odquad_gym.trajectories import Hover, Reference, evaluate, sample
 
 REFERENCE_CHUNK = 1000  # control steps of reference sampled at once (1 s)
 NOISE_CHUNK = 1000  # control steps of sensor draws made at once
+_ZERO_START = np.zeros(1, dtype=np.int64)  # a batch of one reads its rows from the first
+_MODES = {mode: np.full(1, mode, dtype=np.int64) for mode in (kernels.MODE_BASELINE, kernels.MODE_CORRECTION,
+                                                                kernels.MODE_COMMAND)}
 
 
 class ReferenceSampler:
@@ -173,8 +178,9 @@ class FastClosedLoop:
         self._warnings = data.warning.number
         self._physics = (data.qpos, data.qvel, data.ctrl, self._warnings, data.site_xpos)
         function = c_mj_step() if self._c_stepping_requested else None
-        pointers = addresses(self.plant.model, data) if function is not None else None
-        self._c_step, self._c_pointers = (function, pointers) if pointers is not None else (None, None)
+        row = pointer_row(self.plant.model, data) if function is not None else None
+        self._c_step, self._pointers = (function, row[None]) if row is not None else (None, None)
+        self._one = None  # the buffers as a batch of one (_run_compiled)
 
     @property
     def buffers(self) -> tuple:
@@ -188,7 +194,7 @@ class FastClosedLoop:
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for name in ("_qpos", "_qvel", "_ctrl", "_warnings", "_physics", "_c_step", "_c_pointers"):
+        for name in ("_qpos", "_qvel", "_ctrl", "_warnings", "_physics", "_c_step", "_pointers", "_one"):
             state.pop(name)
         return state
 
@@ -347,13 +353,10 @@ class FastClosedLoop:
         policy_input = np.ascontiguousarray(policy_input, dtype=float)
         references = self.reference_rows(n_steps)
         noise = self.noise_rows(n_steps)
-        s = self.state
-        s[kernels.S.APPLIED_SUM : kernels.S.APPLIED_SUM + 6] = 0.0
-        s[kernels.S.WRENCH_SUM : kernels.S.WRENCH_SUM + 6] = 0.0
-        s[kernels.S.SATURATION_SUM : kernels.S.SATURATION_SUM + 6] = 0.0
-        kernels.control(references[0], policy_input, mode, self.buffers, self._ctrl)
-        stepper = self._run_in_c if self._c_step is not None else self._run_in_python
-        stepper(n_steps, noise, references, policy_input, mode)
+        if self._c_step is not None:
+            self._run_compiled(n_steps, noise, references, policy_input, mode)
+        else:
+            self._run_in_python(n_steps, noise, references, policy_input, mode)
         self.last_period = self.period_summary(n_steps)
         return self.last_period
 
@@ -366,8 +369,30 @@ class FastClosedLoop:
             self.plant.grasp()
             self.grasp_time = self.time
 
+    def _run_compiled(self, n_steps: int, noise: np.ndarray, references: np.ndarray, policy_input: np.ndarray,
+                      mode: int) -> None:
+        """The period as a batch of this one loop (``loop_kernels.run_batch_serial``, the batch's own
+        compiled path), MuJoCo's C ``mj_step`` called from the kernel."""
+        start, status, last = np.zeros((3, 1), dtype=np.int64)
+        buffers = self.buffers
+        if self._one is None or any(one.base is not buffer for one, buffer in zip(self._one, buffers)):
+            # views of this loop's arrays as a batch of one (again after a BatchedClosedLoop re-pointed them)
+            self._one = tuple(buffer[None] for buffer in buffers)
+        while True:
+            kernels.run_batch_serial(
+                self._c_step, self._pointers, start, n_steps, noise[None], _ZERO_START, references[None], _ZERO_START,
+                policy_input[None], _MODES[mode], *self._one, status, last,
+            )  # fmt: skip
+            self._react(int(status[0]), int(last[0]))
+            if status[0] != kernels.STATUS_GRASP or last[0] + 1 >= n_steps:
+                return
+            start[0] = last[0] + 1
+
     def _run_in_python(self, n_steps: int, noise: np.ndarray, references: np.ndarray, policy_input: np.ndarray,
                        mode: int) -> None:
+        """Where MuJoCo's C function cannot be reached: ``mujoco.mj_step`` from Python, the same kernels."""
+        kernels.start_period(self.state)
+        kernels.control(references[0], policy_input, mode, self.buffers, self._ctrl)
         model, data = self.plant.model, self.plant.data
         last = n_steps - 1
         for k in range(n_steps):
@@ -376,17 +401,6 @@ class FastClosedLoop:
                 self._physics, noise[k], references[min(k + 1, last)], policy_input, mode, k < last, self.buffers
             )
             self._react(status, k)
-
-    def _run_in_c(self, n_steps: int, noise: np.ndarray, references: np.ndarray, policy_input: np.ndarray,
-                  mode: int) -> None:
-        start = 0
-        while start < n_steps:
-            status, k = kernels.run_steps(
-                self._c_step, *self._c_pointers, start, n_steps, self._physics, noise, references, policy_input, mode,
-                self.buffers,
-            )
-            self._react(status, k)
-            start = k + 1
 
     def period_summary(self, steps: int, failed: bool = False) -> PeriodSummary:
         """The summary of the period that ran last, ``steps`` steps of it completed (``failed``: the

@@ -687,12 +687,21 @@ def run_steps(mj_step, model_address, data_address, start, n_steps, physics, noi
 
 
 @njit(cache=True, fastmath=False)
+def start_period(state):
+    """Zero the sums of a period's summary (mean command, mean wrench estimate, saturation shares)."""
+    for i in range(6):
+        state[S.APPLIED_SUM + i] = 0.0
+        state[S.WRENCH_SUM + i] = 0.0
+        state[S.SATURATION_SUM + i] = 0.0
+
+
+@njit(cache=True, fastmath=False)
 def run_world(e, mj_step, pointers, start, n_steps, noise, noise_start, references, reference_start, policy_input,
               mode, params, constants, state, work, scratch, indices, status, last_step):
     """:func:`run_steps` of loop e of a batch (:func:`run_batch`), its arrays row e of the stacked buffers.
 
     Loop e runs steps ``start[e]`` .. ``n_steps - 1`` (none when ``start[e] >= n_steps``),
-    computing the period's first control when ``start[e] == 0``; its sensor draws are rows
+    starting the period (:func:`start_period`, its first control) when ``start[e] == 0``; its sensor draws are rows
     ``noise_start[e]`` on of ``noise[e]``, its reference rows ``reference_start[e]`` on of
     ``references[e]`` (the stacked tables the loops draw ahead), its MjData the
     :data:`~odquad_gym.fast.mujoco_c.POINTERS` row e. Writes ``status[e]`` and ``last_step[e]``
@@ -706,6 +715,7 @@ def run_world(e, mj_step, pointers, start, n_steps, noise, noise_start, referenc
     draws = noise[e, noise_start[e] : noise_start[e] + n_steps]
     rows = references[e, reference_start[e] : reference_start[e] + n_steps]
     if start[e] == 0:
+        start_period(state[e])
         control(rows[0], policy_input[e], mode[e], buffers, physics[2])
     result, k = run_steps(mj_step, row[P.MODEL], row[P.DATA], start[e], n_steps, physics, draws, rows,
                           policy_input[e], mode[e], buffers)
@@ -730,3 +740,43 @@ def run_batch_serial(mj_step, pointers, start, n_steps, noise, noise_start, refe
     for e in range(pointers.shape[0]):
         run_world(e, mj_step, pointers, start, n_steps, noise, noise_start, references, reference_start, policy_input,
                   mode, params, constants, state, work, scratch, indices, status, last_step)
+
+
+@njit(cache=True, fastmath=False)
+def table_rows(rows, time, offset, span, advance, position, times, starts, found, table, out, gather):
+    """The rows a batch reads from its loops' reference tables (``ReferenceSampler``'s ``times`` and
+    ``position`` = [cursor, rows held], stacked over N), without a Python call per loop.
+
+    For each loop e of ``rows``: index = cursor + ``offset``; where the table holds ``span`` rows
+    from it and its time is the loop's ``time[e]`` (the sampler's own check), ``found[e]``,
+    ``starts[e]`` = index, the cursor moves to index + ``advance`` and (``gather``) ``out[e]`` =
+    the row; elsewhere ``found[e]`` is False and the caller asks the loop's sampler. Returns the
+    number of loops not found."""
+    missing = 0
+    for e in rows:
+        index = position[e, 0] + offset
+        found[e] = index + span <= position[e, 1] and times[e, index] == time[e]
+        if not found[e]:
+            missing += 1
+            continue
+        starts[e] = index
+        position[e, 0] = index + advance
+        if gather:
+            out[e, :] = table[e, index]
+    return missing
+
+
+@njit(cache=True, fastmath=False)
+def noise_rows(rows, n_steps, position, starts, found):
+    """:func:`table_rows` for the sensor-draw tables (``position`` = [next row, rows drawn]):
+    where loop e holds ``n_steps`` unused draws, ``found[e]``, ``starts[e]`` = the first, and
+    they are consumed. Returns the number of loops not found (the caller refills them)."""
+    missing = 0
+    for e in rows:
+        found[e] = position[e, 1] - position[e, 0] >= n_steps
+        if not found[e]:
+            missing += 1
+            continue
+        starts[e] = position[e, 0]
+        position[e, 0] += n_steps
+    return missing
