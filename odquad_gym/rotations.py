@@ -108,5 +108,5 @@ def quat_to_rpy(quat: np.ndarray) -> np.ndarray:
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
     """Wrap to [-pi, pi): yaw errors across the +-pi seam stay small. The one definition (the compiled loop has a
-    Numba twin, :func:`odquad_gym.fast.loop_kernels.wrap`, tested equal)."""
+    Numba twin, :func:`odquad_gym.control.loop_layout.wrap`, tested equal)."""
     return (angle + np.pi) % (2.0 * np.pi) - np.pi

@@ -206,21 +206,21 @@ def test_fast_loop_equals_the_reference_while_the_allocation_saturates(priority,
 def test_the_kernel_allocates_as_the_controller_s_prioritized_thrusts(params):
     """The compiled allocation near the limits gives the reference's thrusts, across
     thrust demands from nothing to beyond four rotors' maximum."""
+    from odquad_gym.control import controller_kernel
     from odquad_gym.control.controller import prioritized_thrusts
-    from odquad_gym.fast import loop_kernels
 
     inverse, top = params.allocation_inverse, params.max_thrust
     rng = np.random.default_rng(11)
     thrusts, scratch = np.empty(4), np.empty((2, 4))
     for _ in range(3000):
         wrench = np.array([rng.uniform(0.0, 60.0), *rng.uniform(-4.0, 4.0, 2), rng.uniform(-1.5, 1.5)])
-        loop_kernels._prioritized_thrusts(inverse.ravel(), wrench, top, thrusts, scratch)
+        controller_kernel.prioritized_thrusts_into(inverse.ravel(), wrench, top, thrusts, scratch)
         assert np.allclose(thrusts, prioritized_thrusts(inverse, wrench, top), rtol=0.0, atol=1e-12)
 
 
 def test_compiled_wrap_is_the_one_wrap_angle():
-    """loop_kernels.wrap is the Numba twin of odquad_gym.rotations.wrap_angle: the same value, bit for bit."""
-    from odquad_gym.fast.loop_kernels import wrap
+    """loop_layout.wrap is the Numba twin of odquad_gym.rotations.wrap_angle: the same value, bit for bit."""
+    from odquad_gym.control.loop_layout import wrap
     from odquad_gym.rotations import wrap_angle
 
     angles = np.concatenate([np.linspace(-20.0, 20.0, 4001), [-np.pi, np.pi, 3 * np.pi, -3 * np.pi, 0.0, 1e-17]])

@@ -2,10 +2,11 @@
 
 The layers, bottom up (docs/concepts.md, "data flows one way"):
 
-1. ``params``, ``rotations``, ``config`` (validators), ``cli`` (argument types on them), ``outputs``, and the
-   package's ``__init__`` (registration)
-2. ``model``
-3. ``plant``, ``control``, ``sensors``, ``trajectories``, ``faults``, ``mismatch``
+1. ``params``, ``rotations``, ``config`` (validators), ``cli`` (argument types on them), ``outputs``, ``layout``
+   (the field lists of the compiled arrays), and the package's ``__init__`` (registration)
+2. ``model`` and its compiled twin ``model_kernel``
+3. ``plant``, ``control`` (with the controller's and observer's compiled twins), ``sensors`` and ``sensors_kernel``,
+   ``trajectories``, ``faults``, ``mismatch``
 4. ``closed_loop``, ``fast``
 5. ``tasks``
 6. ``envs``, ``vector``
@@ -24,10 +25,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 LAYERS = (
     ("odquad_gym", "odquad_gym.params", "odquad_gym.rotations", "odquad_gym.config", "odquad_gym.cli",
-     "odquad_gym.outputs"),
-    ("odquad_gym.model",),
-    ("odquad_gym.plant", "odquad_gym.control", "odquad_gym.sensors", "odquad_gym.trajectories", "odquad_gym.faults",
-     "odquad_gym.mismatch"),
+     "odquad_gym.outputs", "odquad_gym.layout"),
+    ("odquad_gym.model", "odquad_gym.model_kernel"),
+    ("odquad_gym.plant", "odquad_gym.control", "odquad_gym.sensors", "odquad_gym.sensors_kernel",
+     "odquad_gym.trajectories", "odquad_gym.faults", "odquad_gym.mismatch"),
     ("odquad_gym.closed_loop", "odquad_gym.fast"),
     ("odquad_gym.tasks",),
     ("odquad_gym.envs", "odquad_gym.vector"),
@@ -180,12 +181,13 @@ def test_the_cycle_finder_sees_a_cycle_and_relative_imports(tmp_path):
 
 
 def test_the_kernels_read_no_vehicle_file_at_import():
-    """Offsets come from the field lists (``fast/layout.py``), never from the vehicle's parameters."""
+    """Offsets come from the field lists (``odquad_gym/layout.py``), never from the vehicle's parameters."""
     import os
     import subprocess
     import sys
 
     code = ("import odquad_gym.params as p; p.ODQuadParams.from_yaml = None; "  # a call would raise TypeError
-            "import odquad_gym.envs.step_kernel, odquad_gym.fast.loop_kernels, odquad_gym.fast.model_kernels")
+            "import odquad_gym.envs.step_kernel, odquad_gym.fast.loop_kernels, odquad_gym.model_kernel, "
+            "odquad_gym.control.controller_kernel, odquad_gym.sensors_kernel")
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, env=env)

@@ -6,8 +6,8 @@ import pytest
 
 import odquad_gym  # noqa: F401
 from odquad_gym.fast.loop_kernels import CONSTANTS
-from odquad_gym.fast.model_kernels import pack_params
 from odquad_gym.mismatch import MismatchRanges, sample_mismatch
+from odquad_gym.model_kernel import pack_params
 from odquad_gym.params import ODQuadParams
 from odquad_gym.scenarios.mismatch import NEUTRAL
 from odquad_gym.sensors import SensorModel, SensorNoise

@@ -19,10 +19,11 @@ from math import exp, isfinite, isnan, sqrt
 import numpy as np
 from numba import njit
 
+from odquad_gym.control.loop_layout import R, S, true_attitude, wrap
 from odquad_gym.envs.observation import V0_BLOCKS, V0_SIZE
 from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
-from odquad_gym.fast.layout import Field, Layout
-from odquad_gym.fast.loop_kernels import R, S, platform_rotation, true_attitude, wrap
+from odquad_gym.layout import Field, Layout
+from odquad_gym.model_kernel import platform_rotation
 from odquad_gym.params import ODQuadParams
 
 HELD = Layout("held", [

@@ -1,6 +1,6 @@
 """Compiled (Numba) fast path of the Euler–Lagrange model; :mod:`odquad_gym.model` is the definition."""
 
-from odquad_gym.fast.model_kernels import (
+from odquad_gym.model_kernel import (
     N_PARAMS,
     WORK_ROWS,
     WORK_WIDTH,

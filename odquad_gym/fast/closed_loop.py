@@ -24,8 +24,8 @@ import numpy as np
 from odquad_gym.closed_loop import ClosedLoop, PeriodSummary, StepRecord
 from odquad_gym.control import ControllerConfig, MomentumObserver, TwoLoopController
 from odquad_gym.fast import loop_kernels as kernels
-from odquad_gym.fast.model_kernels import FastODQuadModel, make_work, pack_params
 from odquad_gym.fast.mujoco_c import c_mj_step, pointer_row
+from odquad_gym.model_kernel import FastODQuadModel, make_work, pack_params
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import GraspRule, ODQuadPlant, PlantInstabilityError, SceneGeometry
 from odquad_gym.sensors import FAULT_DRAWS, Measurement, SensorModel, SensorNoise, fault_generator
@@ -473,7 +473,7 @@ def warm_up() -> float:
     """Compile (or load from Numba's cache) every kernel of the loop; returns the seconds taken."""
     import time
 
-    from odquad_gym.fast.model_kernels import warm_up as warm_up_model
+    from odquad_gym.model_kernel import warm_up as warm_up_model
 
     start = time.perf_counter()
     warm_up_model()

@@ -20,7 +20,7 @@ import numpy as np
 from numba import carray, njit, types
 from numba.extending import intrinsic
 
-from odquad_gym.fast.layout import Field, Layout
+from odquad_gym.layout import Field, Layout
 
 _LIBRARY_PATTERNS = ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll")
 

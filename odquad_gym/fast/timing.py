@@ -14,9 +14,9 @@ from statistics import median
 import numpy as np
 
 from odquad_gym import cli
-from odquad_gym.fast import model_kernels
-from odquad_gym.fast.model_kernels import FastODQuadModel, dynamics_terms_into, make_work, warm_up
+from odquad_gym import model_kernel as model_kernels
 from odquad_gym.model import ODQuadModel
+from odquad_gym.model_kernel import FastODQuadModel, dynamics_terms_into, make_work, warm_up
 from odquad_gym.params import ODQuadParams
 
 NS_PER_US = 1e3

@@ -27,7 +27,7 @@ from math import cos, sin
 import numpy as np
 from numba import njit
 
-from odquad_gym.fast.layout import Field, Layout
+from odquad_gym.layout import Field, Layout
 from odquad_gym.params import ODQuadParams
 
 N_COORDS = 8
