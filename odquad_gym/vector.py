@@ -189,11 +189,10 @@ class ODQuadVectorEnv(VectorEnv):
         reset_now = self._needs_reset & (self.autoreset_mode == AutoresetMode.NEXT_STEP)
         # DISABLED: a finished env waits for reset(options={"reset_mask": ...}) and is not stepped
         active = ~self._needs_reset
-        for e in np.flatnonzero(active):
+        for e in np.flatnonzero(active & ~self.core.ready)[:1]:
             world = self.core.worlds[e]
-            if world.episode is None or world.failure:
-                raise RuntimeError(f"ODQuadVectorEnv: env {e} cannot step ({world.failure or 'not reset'}); "
-                                   "call reset()")
+            raise RuntimeError(f"ODQuadVectorEnv: env {e} cannot step ({world.failure or 'not reset'}); "
+                               "call reset()")
         result = self.core.step(actions, active)
         terminated = result.terminated
         truncated = result.truncated | (active & (self.core.episode_steps >= (self.time_limit or np.iinfo(np.int64).max)))

@@ -27,7 +27,6 @@ of a vector env seeded s + e is the single env seeded s + e, bit for bit
 
 from __future__ import annotations
 
-import copy
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -66,6 +65,15 @@ def vehicle_collision_geoms(plant) -> np.ndarray:
     model = plant.model
     bodies = [model.body(name).id for name in VEHICLE_BODIES]
     return np.isin(model.geom_bodyid, bodies) & (model.geom_contype != 0)
+
+
+def plain_copy(value: Any) -> Any:
+    """A copy of nested dicts and lists of plain values (what ``copy.deepcopy`` gives for them, ~10x faster)."""
+    if isinstance(value, dict):
+        return {key: plain_copy(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [plain_copy(item) for item in value]
+    return value
 
 
 class World:
@@ -223,7 +231,7 @@ class World:
 
     def mismatch_info(self) -> dict:
         """``info["mismatch"]``: the episode's plant (a fresh copy, so that no two infos share it), ``{}`` when off."""
-        return copy.deepcopy(self._mismatch_info) if self._mismatch_info else {}
+        return plain_copy(self._mismatch_info)
 
 
 class CoreStep(NamedTuple):
@@ -307,6 +315,8 @@ class ODQuadCore:
         self.episode_steps = np.zeros(self.size, dtype=np.int64)  # policy steps of each world's episode
         # when each world's next plant-side change is due (World.apply_plant_events); -inf: at once
         self.next_plant_event = np.full(self.size, -np.inf)
+        # which worlds may step: reset, and not failed since (World.episode and World.failure, as an array)
+        self.ready = np.zeros(self.size, dtype=bool)
 
     def _bind_rows(self) -> None:
         # each world's observation and info read its row of held; the look-ahead tables are stacked
@@ -329,7 +339,9 @@ class ODQuadCore:
         self.next_plant_event[rows] = -np.inf
         for e in rows:
             world = self.worlds[e]
+            self.ready[e] = False  # a reset that raises leaves no episode to step
             world.reset(generators[e])
+            self.ready[e] = True
             self.episode_steps[e] = 0
             reference, ahead = world.references()
             step_kernel.write_observation(world.loop.state, world.held, reference, ahead, self.step_constants, raw,
@@ -355,6 +367,7 @@ class ODQuadCore:
             period = self.batch.run(self.control_steps_per_action, modes, inputs, active)
             for e in rows[period.failed[rows]]:
                 self.worlds[e].mark_failed(f"plant instability: {period.warnings[e]}")
+                self.ready[e] = False
             references, ahead = self.references(rows)
             for e in rows:
                 collision[e] = self.worlds[e].vehicle_in_contact()
@@ -366,6 +379,7 @@ class ODQuadCore:
             # unchanged in kind; a ValueError gets the time and the hint.
             for e in rows:
                 self.worlds[e].mark_failed(f"bad trajectory output ({type(error).__name__}: {error})")
+            self.ready[rows] = False
             if isinstance(error, ValueError):
                 time = self.worlds[rows[0]].loop.time
                 raise ValueError(f"{self.name}.step at t={time:.3f} s: {error}; call reset()") from error
