@@ -1,8 +1,9 @@
 """The speed benchmark with the agents layer's row: ``python -m agents.bench [--json FILE] [--quick] [--skip ...]``.
 
-Every row of :mod:`odquad_gym.bench` (the simulator stack) and ``ppo_steps_per_s``: SB3 PPO training on
+Every row of :mod:`odquad_gym.bench` (the simulator stack), ``ppo_steps_per_s``: SB3 PPO training on
 the default config, split into rollout collection and gradient updates, and the share of its wall time
-inside ``env.step``. Nothing here is a test: the machines are shared, so read the medians and the ratios.
+inside ``env.step``, and ``ppo_full_steps_per_s``: the same for the full-mode config. Nothing here is a
+test: the machines are shared, so read the medians and the ratios.
 """
 
 from __future__ import annotations
@@ -22,7 +23,11 @@ PPO_ROWS = (
     ("ppo_collect_steps_per_s", "  of which: rollout collection rate"),
     ("ppo_rollout_fraction", "  share of PPO wall time collecting rollouts (env + policy forward)"),
     ("ppo_env_fraction", "  share of PPO wall time inside env.step (ppo / env steps per s)"),
+    ("ppo_full_steps_per_s", "SB3 PPO learn, the full-mode config (--ppo-full-config)"),
+    ("ppo_full_collect_steps_per_s", "  of which: rollout collection rate"),
+    ("ppo_full_rollout_fraction", "  share of its wall time collecting rollouts"),
 )
+FULL_CONFIG = DEFAULT_CONFIG.parent / "ppo_full_hover.yaml"
 
 
 def ppo_steps_per_s(config_path: Path, rollouts: int, config: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -81,20 +86,24 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = bench.build_parser((*bench.SKIPPABLE, "ppo"))
     parser.prog = "python -m agents.bench"
     parser.add_argument("--ppo-config", type=input_file, default=DEFAULT_CONFIG)
+    parser.add_argument("--ppo-full-config", type=input_file, default=FULL_CONFIG)
     args = parser.parse_args(argv)
-    config = None
+    configs = {}
     if "ppo" not in args.skip:
         from .config import load_config
 
-        try:  # before the benchmark runs: a bad config is one line, not a traceback minutes later
-            config = load_config(args.ppo_config)
-        except ValueError as error:
-            parser.error(f"--ppo-config: {error}")
+        for flag, path in (("--ppo-config", args.ppo_config), ("--ppo-full-config", args.ppo_full_config)):
+            try:  # before the benchmark runs: a bad config is one line, not a traceback minutes later
+                configs[flag] = load_config(path)
+            except ValueError as error:
+                parser.error(f"{flag}: {error}")
     results = bench.measure(args)
-    if config is not None:
-        results.update(ppo_steps_per_s(args.ppo_config, 1 if args.quick else 3, config))
+    if configs:
+        results.update(ppo_steps_per_s(args.ppo_config, 1 if args.quick else 3, configs["--ppo-config"]))
         # time inside env.step per PPO step is 1 / env_steps_per_s: its share of the PPO wall time
         results["ppo_env_fraction"] = results["ppo_steps_per_s"] / results["env_steps_per_s"]
+        full = ppo_steps_per_s(args.ppo_full_config, 1 if args.quick else 2, configs["--ppo-full-config"])
+        results.update({key.replace("ppo_", "ppo_full_", 1): value for key, value in full.items()})
     bench.report(results, args.json, PPO_ROWS)
     return results
 

@@ -8,8 +8,12 @@ Measures on this machine, in one run, and prints a table (medians over repeats):
 * ``closed_loop_step_us`` / ``closed_loop_rtf``: the compiled loop (sensor noise, observer,
   controller, MuJoCo) on the grasp-transport case study for 60 simulated seconds;
 * ``env_steps_per_s``: one ``ODQuad-GraspTransport-v0``, residual mode, random actions;
+* ``single``: one ``gym.make`` env per id of :data:`SINGLE_IDS` (residual grasp, full hover), zero
+  actions, beside its one-thread floor measured in the same run: the policy period's bare
+  ``mj_step`` calls on copies of the env's own MjData;
 * ``vec_env_steps_per_s``: the fastest of the SB3 vectorized set-ups tried (named);
-* ``vector``: the batched vector env (``odquad_gym.vector``) per task at N = 1, 4, 16, 64, 256,
+* ``vector``: the batched vector env (``odquad_gym.vector``) per id at N = 1, 4, 16, 64, 256 (the
+  residual tasks and full-action Hover),
   each beside its physics floor measured in the same run on the states it visits:
   ``floor_steps_per_s`` = N policy steps over the time of the N x 20 bare ``mj_step`` calls
   of one policy period, spread over the cores by the same threads (``floor_ideal_steps_per_s``:
@@ -44,11 +48,12 @@ from odquad_gym.fast.mujoco_c import P
 SIMULATED_SECONDS = 60.0
 ENV_ID = "ODQuad-GraspTransport-v0"
 SKIPPABLE = ("compile", "vec", "vector")  # the slow parts --skip can leave out
-VECTOR_TASKS = ("ODQuad-Hover-v0", "ODQuad-Track-v0", "ODQuad-GraspTransport-v0")
+VECTOR_TASKS = ("ODQuad-Hover-v0", "ODQuad-Track-v0", "ODQuad-GraspTransport-v0", "ODQuad-Hover-Full-v0")
+SINGLE_IDS = ("ODQuad-GraspTransport-v0", "ODQuad-Hover-Full-v0")
 VECTOR_SIZES = (1, 4, 16, 64, 256)
 FLOOR_EVERY = 10  # policy steps between two floor samples (copies of every env's MjData)
-TARGETS = {  # issue #6
-    "closed_loop_rtf": ">= 100",
+TARGETS = {  # issue #6 (the real-time factor: issue #22)
+    "closed_loop_rtf": ">= 120",
     "closed_loop_step_us": "<= 10",
     "env_steps_per_s": ">= 5000",
     "compile_s_cold": "<= 30",
@@ -56,6 +61,10 @@ TARGETS = {  # issue #6
 VECTOR_TARGETS = {  # issue #12, N = 16
     "ODQuad-Hover-v0": 20000, "ODQuad-Track-v0": 20000, "ODQuad-GraspTransport-v0": 10000,
 }
+OF_FLOOR_TARGETS = {  # issue #22: the vector env's share of its floor at N = 16 (and 64 for the grasp)
+    "ODQuad-Hover-v0": 0.6, "ODQuad-GraspTransport-v0": 0.7, "ODQuad-Hover-Full-v0": 0.35,
+}
+SINGLE_TARGETS = {"ODQuad-GraspTransport-v0": 0.5, "ODQuad-Hover-Full-v0": 0.1}  # issue #22, of the one-thread floor
 
 
 def _median_per_call(function: Callable[[], Any], batch: int, repeats: int) -> float:
@@ -235,9 +244,10 @@ def vector_env_rates(env_id: str, n: int, steps: int, repeats: int) -> dict[str,
     """The batched vector env's policy steps/s (residual, random actions, autoreset) and its floor."""
     import gymnasium as gym
 
-    import odquad_gym  # noqa: F401 - registers the ids
+    import odquad_gym
 
-    vector = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", action_mode="residual")
+    mode = odquad_gym.id_task_and_mode(env_id)[1]
+    vector = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", action_mode=mode)
     vector.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1.0, 1.0, (steps, n, 6))
     for action in actions[:5]:
@@ -266,6 +276,46 @@ def vector_env_rates(env_id: str, n: int, steps: int, repeats: int) -> dict[str,
             "mj_step_us": 1e6 * median(single) / (n * period)}
 
 
+def single_env_rates(env_id: str, steps: int, repeats: int) -> dict[str, float]:
+    """One ``gym.make(env_id)``'s policy steps/s (zero actions, resets included) and its one-thread
+    floor: the period's bare ``mj_step`` calls on copies of the env's MjData, sampled as it flies."""
+    import gymnasium as gym
+
+    import odquad_gym  # noqa: F401 - registers the ids
+
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    action = np.zeros(env.action_space.shape, dtype=np.float32)
+    world = env.unwrapped.world
+    period = env.unwrapped.control_steps_per_action
+    _floor_sample([world], 1)  # compile
+    rates, single = [], []
+    for _ in range(repeats):
+        wall = 0.0
+        for k in range(steps):
+            start = time.perf_counter()
+            _, _, terminated, truncated, _ = env.step(action)
+            wall += time.perf_counter() - start
+            if terminated or truncated:
+                env.reset()
+            if k % FLOOR_EVERY == 0:
+                single.append(_floor_sample([world], period)[1])
+        rates.append(steps / wall)
+    env.close()
+    rate, floor = median(rates), 1.0 / median(single)
+    return {"steps_per_s": rate, "floor_steps_per_s": floor, "of_floor": rate / floor}
+
+
+def format_single_table(rows: dict[str, Any]) -> str:
+    header = f"{'single env (policy steps/s)':<36} {'median':>9} {'1-thread floor':>14} {'of floor':>8} {'target':>7}"
+    lines = [header, "-" * 78]
+    for env_id, row in rows.items():
+        target = SINGLE_TARGETS.get(env_id)
+        lines.append(f"{env_id:<36} {row['steps_per_s']:>9.0f} {row['floor_steps_per_s']:>14.0f} "
+                     f"{row['of_floor']:>8.2f} {('>= ' + str(target)) if target else '':>7}")
+    return "\n".join(lines)
+
+
 def numba_threads() -> int:
     import numba
 
@@ -282,15 +332,16 @@ def vector_table(steps: int, repeats: int, sizes: Sequence[int] = VECTOR_SIZES) 
 
 def format_vector_table(rows: dict[str, Any]) -> str:
     header = (f"{'vector env (policy steps/s)':<36} {'median':>9} {'floor':>9} {'of floor':>8} {'ideal':>9} "
-              f"{'of ideal':>8} {'target':>7}")
-    lines = [header, "-" * 92]
+              f"{'of ideal':>8} {'target':>7} {'of floor':>8}")
+    lines = [header, "-" * 101]
     for name, row in rows.items():
         env_id, size = name.split(" N=")
         target = VECTOR_TARGETS.get(env_id) if size == "16" else None
+        share = OF_FLOOR_TARGETS.get(env_id) if size == "16" or (size == "64" and "Grasp" in env_id) else None
         lines.append(
             f"{name:<36} {row['steps_per_s']:>9.0f} {row['floor_steps_per_s']:>9.0f} {row['of_floor']:>8.2f} "
             f"{row['floor_ideal_steps_per_s']:>9.0f} {row['of_ideal_floor']:>8.2f} "
-            f"{('>= ' + str(target)) if target else '':>7}"
+            f"{('>= ' + str(target)) if target else '':>7} {('>= ' + str(share)) if share else '':>8}"
         )
     return "\n".join(lines)
 
@@ -367,6 +418,7 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
     results.update(closed_loop(3 if not args.quick else 1, seconds))
     results["loop_over_mujoco"] = results["closed_loop_step_us"] / results["mujoco_step_us"]
     results["env_steps_per_s"] = env_steps_per_s(repeats, 200 if args.quick else 1000)
+    results["single"] = {env_id: single_env_rates(env_id, 200 if args.quick else 1000, repeats) for env_id in SINGLE_IDS}
     if "vec" not in args.skip:
         results.update(vec_env_steps_per_s(100 if args.quick else 500))
     if "vector" not in args.skip:
@@ -379,6 +431,9 @@ def measure(args: argparse.Namespace) -> dict[str, Any]:
 def report(results: dict[str, Any], json_path: Path | None, extra_rows: Sequence[tuple[str, str]] = ()) -> None:
     """Print the table; write the JSON (atomically) if asked."""
     print(format_table(results, extra_rows))
+    if "single" in results:
+        print()
+        print(format_single_table(results["single"]))
     if "vector" in results:
         print()
         print(format_vector_table(results["vector"]))
