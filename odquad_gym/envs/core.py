@@ -231,7 +231,7 @@ class World:
 
     def mismatch_info(self) -> dict:
         """``info["mismatch"]``: the episode's plant (a fresh copy, so that no two infos share it), ``{}`` when off."""
-        return plain_copy(self._mismatch_info)
+        return plain_copy(self._mismatch_info) if self._mismatch_info else {}
 
 
 class CoreStep(NamedTuple):
@@ -391,8 +391,7 @@ class ODQuadCore:
         if n == 1:  # MuJoCo's own arrays, without a copy
             qpos, qvel = self.worlds[0].data.qpos[None], self.worlds[0].data.qvel[None]
         else:
-            qpos = np.stack([world.data.qpos for world in self.worlds])
-            qvel = np.stack([world.data.qvel for world in self.worlds])
+            qpos, qvel = self.batch.states()
         step_kernel.finish_steps(
             qpos, qvel, self.batch.state, self.held, period.steps, period.failed, active, references, ahead, actions,
             collision, self.step_constants, self.observations, terms, errors, codes, rewards,
@@ -455,13 +454,16 @@ class ODQuadCore:
         if len(rows) < n:
             for key in ("wrench_estimate", "baseline_action", "applied_action", "baseline_saturation", "time"):
                 infos[key][~reported] = 0.0
-        for e in rows:
-            world = self.worlds[e]
-            infos["grasped"][e] = grasped = world.plant.grasped
-            if grasped:  # one mj_forward, only where the weld holds the object
+        worlds = [self.worlds[e] for e in rows]
+        infos["grasped"][rows] = grasped = [world.plant.grasped for world in worlds]
+        for e, world, holds in zip(rows, worlds, grasped):
+            if holds:  # one mj_forward, only where the weld holds the object
                 infos["wrench_true"][e] = world.plant.contact_wrench()
-            infos["faults"][e] = world.active_faults()
-            infos["mismatch"][e] = world.mismatch_info()
+        for key, values in (("faults", [world.active_faults() for world in worlds]),
+                            ("mismatch", [world.mismatch_info() for world in worlds])):
+            column = infos[key]
+            for e, value in zip(rows, values):
+                column[e] = value  # element by element: NumPy would read a list of dicts as a 2-D array
         columns = terms.T.copy()
         if not self.masks:
             infos["reward_terms"] = dict(zip(REWARD_TERMS, columns))

@@ -100,6 +100,16 @@ class BatchedClosedLoop:
         """(N,) each loop's time, s (a view)."""
         return self.state[:, kernels.S.TIME]
 
+    def states(self) -> tuple[np.ndarray, np.ndarray]:
+        """(N, nq) and (N, nv): every loop's MuJoCo qpos and qvel now, stacked (one compiled copy)."""
+        if not self.compiled:
+            return (np.stack([loop.plant.data.qpos for loop in self.loops]),
+                    np.stack([loop.plant.data.qvel for loop in self.loops]))
+        model = self.loops[0].plant.model
+        qpos, qvel = np.empty((self.size, model.nq)), np.empty((self.size, model.nv))
+        kernels.copy_states(self.pointers, qpos, qvel)
+        return qpos, qvel
+
     def run(self, n_steps: int, modes: np.ndarray, policy_inputs: np.ndarray, active: np.ndarray) -> BatchedPeriod:
         """``n_steps`` (at most ``NOISE_CHUNK``) control steps of every ``active`` loop, loop e with input
         ``policy_inputs[e]`` in mode ``modes[e]`` (``loop_kernels.MODE_*``). Like :meth:`FastClosedLoop.run`,

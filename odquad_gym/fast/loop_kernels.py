@@ -207,3 +207,12 @@ def noise_rows(rows, n_steps, position, starts, found):
         starts[e] = position[e, 0]
         position[e, 0] += n_steps
     return missing
+
+
+@njit(cache=True, fastmath=False)
+def copy_states(pointers, qpos, qvel):
+    """MuJoCo's qpos and qvel of every loop of a batch (their POINTERS rows) into the stacked (N, nq), (N, nv)."""
+    for e in range(pointers.shape[0]):
+        physics = physics_views(pointers[e])
+        qpos[e, :] = physics[0]
+        qvel[e, :] = physics[1]
