@@ -111,7 +111,8 @@ def control(reference, policy_input, mode, buffers, ctrl):
     r1, r2 = joint_rotations(r0, q[6], q[7])
     mass_gravity_of(r0, pitch_axis, r1, r2, params, work, mass, gravity)
     bias = scratch[B_VECTOR]
-    bias[:] = gravity
+    for i in range(8):  # element by element: a slice copy compiles its shape checks (seconds)
+        bias[i] = gravity[i]
     if constants[K.CORIOLIS] != 0.0 or constants[K.OBSERVER_CORIOLIS] != 0.0:
         coriolis = scratch[B_CORIOLIS : B_CORIOLIS + 8]
         coriolis_matrix_into(q, qd, params, work, coriolis)

@@ -189,7 +189,8 @@ def table_rows(rows, time, offset, span, advance, position, times, starts, found
         starts[e] = index
         position[e, 0] = index + advance
         if gather:
-            out[e, :] = table[e, index]
+            for j in range(out.shape[1]):  # element by element: a slice copy compiles its shape checks (seconds)
+                out[e, j] = table[e, index, j]
     return missing
 
 
@@ -214,5 +215,7 @@ def copy_states(pointers, qpos, qvel):
     """MuJoCo's qpos and qvel of every loop of a batch (their POINTERS rows) into the stacked (N, nq), (N, nv)."""
     for e in range(pointers.shape[0]):
         physics = physics_views(pointers[e])
-        qpos[e, :] = physics[0]
-        qvel[e, :] = physics[1]
+        for j in range(qpos.shape[1]):  # element by element, as in table_rows
+            qpos[e, j] = physics[0][j]
+        for j in range(qvel.shape[1]):
+            qvel[e, j] = physics[1][j]
