@@ -7,7 +7,7 @@ env_overrides:
   model_mismatch: {enabled: true}
 max_episode_steps: null
 seed: 3
-total_timesteps: 500000
+total_timesteps: 1000000
 n_envs: 16
 vec_env: batched
 torch_threads: 1
