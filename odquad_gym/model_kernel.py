@@ -133,6 +133,15 @@ def joint_rotations(r0, alpha, beta):
 
 
 @njit(cache=True, fastmath=False)
+def q_rotations(q):
+    """(R0, the world theta axis, R1, R2) of q: :func:`platform_rotation` and :func:`joint_rotations`,
+    the rotations every kernel of one q shares (computed once per control step)."""
+    r0, pitch_axis = platform_rotation(q)
+    r1, r2 = joint_rotations(r0, q[6], q[7])
+    return r0, pitch_axis, r1, r2
+
+
+@njit(cache=True, fastmath=False)
 def _dot_rows(a, i, b, j):
     """a[i, :3] . b[j, :3] without a temporary."""
     return a[i, 0] * b[j, 0] + a[i, 1] * b[j, 1] + a[i, 2] * b[j, 2]
@@ -161,9 +170,7 @@ def _views(work):
 @njit(cache=True, fastmath=False)
 def _kinematics(q, params, rot, axes, h, theta, theta_axes):
     """Rotations, world axes, composite first moments and inertias, Theta_b a_j."""
-    r0, pitch_axis = platform_rotation(q)
-    r1, r2 = joint_rotations(r0, q[6], q[7])
-    _kinematics_of(r0, pitch_axis, r1, r2, params, rot, axes, h, theta, theta_axes)
+    _kinematics_of(*q_rotations(q), params, rot, axes, h, theta, theta_axes)
 
 
 @njit(cache=True, fastmath=False)
@@ -353,9 +360,7 @@ def mass_matrix_into(q, params, work, out):
 @njit(cache=True, fastmath=False)
 def mass_gravity_into(q, params, work, mass_out, gravity_out):
     """M(q) and g(q) over one pass of the kinematics (what the controller and observer need each step)."""
-    r0, pitch_axis = platform_rotation(q)
-    r1, r2 = joint_rotations(r0, q[6], q[7])
-    mass_gravity_of(r0, pitch_axis, r1, r2, params, work, mass_out, gravity_out)
+    mass_gravity_of(*q_rotations(q), params, work, mass_out, gravity_out)
 
 
 @njit(cache=True, fastmath=False)
@@ -440,8 +445,7 @@ def contact_jacobian_into(q, params, out):
 @njit(cache=True, fastmath=False)
 def rotations_into(q, out):
     """R0, R1, R2 into out (3, 3, 3)."""
-    r0, _ = platform_rotation(q)
-    r1, r2 = joint_rotations(r0, q[6], q[7])
+    r0, _, r1, r2 = q_rotations(q)
     for i in range(3):
         for j in range(3):
             out[0, i, j] = r0[3 * i + j]
@@ -452,8 +456,7 @@ def rotations_into(q, out):
 @njit(cache=True, fastmath=False)
 def rotational_axes_into(q, out):
     """World axes a_k (8, 3) into out; rows 0-2 (positions) are zero, as in the reference."""
-    r0, pitch_axis = platform_rotation(q)
-    r1, _ = joint_rotations(r0, q[6], q[7])
+    r0, pitch_axis, r1, _ = q_rotations(q)
     for i in range(3):
         for j in range(3):
             out[i, j] = 0.0
@@ -468,9 +471,7 @@ def rotational_axes_into(q, out):
 @njit(cache=True, fastmath=False)
 def generalized_force_into(q, thrusts, joint_torques, params, out):
     """eta (8,) of rotor thrusts sigma (4,) and servo torques tau_c (2,) into out."""
-    r0, pitch_axis = platform_rotation(q)
-    r1, r2 = joint_rotations(r0, q[6], q[7])
-    generalized_force_of(r0, pitch_axis, r1, r2, thrusts, joint_torques, params, out)
+    generalized_force_of(*q_rotations(q), thrusts, joint_torques, params, out)
 
 
 @njit(cache=True, fastmath=False)

@@ -189,9 +189,9 @@ class ODQuadVectorEnv(VectorEnv):
         reset_now = self._needs_reset & (self.autoreset_mode == AutoresetMode.NEXT_STEP)
         # DISABLED: a finished env waits for reset(options={"reset_mask": ...}) and is not stepped
         active = ~self._needs_reset
-        for e in np.flatnonzero(active & ~self.core.ready)[:1]:
-            world = self.core.worlds[e]
-            raise RuntimeError(f"ODQuadVectorEnv: env {e} cannot step ({world.failure or 'not reset'}); "
+        if (blocked := np.flatnonzero(active & ~self.core.ready)).size:
+            e = blocked[0]
+            raise RuntimeError(f"ODQuadVectorEnv: env {e} cannot step ({self.core.worlds[e].failure or 'not reset'}); "
                                "call reset()")
         result = self.core.step(actions, active)
         terminated = result.terminated

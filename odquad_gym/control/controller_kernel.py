@@ -41,9 +41,8 @@ from odquad_gym.control.observer_kernel import observer_update
 from odquad_gym.model_kernel import (
     coriolis_matrix_into,
     generalized_force_of,
-    joint_rotations,
     mass_gravity_of,
-    platform_rotation,
+    q_rotations,
 )
 
 
@@ -107,8 +106,7 @@ def control(reference, policy_input, mode, buffers, ctrl):
     mass = scratch[B_MASS : B_MASS + 8]
     gravity = scratch[B_GRAVITY]
     # q's rotations, once per step: the model terms, the joint references, the allocation and the observer
-    r0, pitch_axis = platform_rotation(q)  # row-major tuples
-    r1, r2 = joint_rotations(r0, q[6], q[7])
+    r0, pitch_axis, r1, r2 = q_rotations(q)  # row-major tuples
     mass_gravity_of(r0, pitch_axis, r1, r2, params, work, mass, gravity)
     bias = scratch[B_VECTOR]
     for i in range(8):  # element by element: a slice copy compiles its shape checks (seconds)

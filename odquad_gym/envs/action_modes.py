@@ -66,7 +66,20 @@ def validate_action(action: Any, batch: int | None = None) -> np.ndarray:
     return np.clip(array, -1.0, 1.0)
 
 
-class ResidualActionMode:
+class BatchedActionMode:
+    """What both modes share: ``loop_inputs(actions, rows)`` maps N worlds' actions; ``loop_input`` is its
+    view for one action (6,), as world 0 (a single env's mode)."""
+
+    def loop_inputs(self, actions: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def loop_input(self, action: np.ndarray) -> tuple[int, np.ndarray]:
+        """:meth:`loop_inputs` of world 0 alone, for one action (6,)."""
+        modes, inputs = self.loop_inputs(np.asarray(action, dtype=float)[None], np.zeros(1, dtype=np.int64))
+        return int(modes[0]), inputs[0]
+
+
+class ResidualActionMode(BatchedActionMode):
     """Correction on top of the baseline: ``action * scale * span``, saturated with it; ``servo_scale``
     (None: ``scale``) scales the two servo torques.
 
@@ -109,13 +122,8 @@ class ResidualActionMode:
         inputs[rows[correcting]] = self.gain * action[correcting]
         return modes, inputs
 
-    def loop_input(self, action: np.ndarray) -> tuple[int, np.ndarray]:
-        """:meth:`loop_inputs` of world 0 alone (a single env's mode), for one action (6,)."""
-        modes, inputs = self.loop_inputs(np.asarray(action, dtype=float)[None], np.zeros(1, dtype=np.int64))
-        return int(modes[0]), inputs[0]
 
-
-class FullActionMode:
+class FullActionMode(BatchedActionMode):
     """The action spans the actuator range affinely; the baseline is not applied."""
 
     name = "full"
@@ -134,11 +142,6 @@ class FullActionMode:
         modes[rows] = MODE_COMMAND
         inputs[rows] = self.lower + 0.5 * (actions[rows] + 1.0) * self.width
         return modes, inputs
-
-    def loop_input(self, action: np.ndarray) -> tuple[int, np.ndarray]:
-        """:meth:`loop_inputs` of one action (6,)."""
-        modes, inputs = self.loop_inputs(np.asarray(action, dtype=float)[None], np.zeros(1, dtype=np.int64))
-        return int(modes[0]), inputs[0]
 
 
 ActionModeFactory = Callable[[dict[str, Any], np.ndarray, np.ndarray, int], Any]

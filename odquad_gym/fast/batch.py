@@ -144,8 +144,7 @@ class BatchedClosedLoop:
                     failed[e], steps[e] = True, k
                     warnings[e] = loop.plant.warning_summary()
                 else:  # STATUS_GRASP
-                    loop.plant.grasp()
-                    loop.grasp_time = loop.time
+                    loop.weld_object()
                     again[e] = k + 1 < n_steps
             if not again.any():
                 break

@@ -366,8 +366,12 @@ class FastClosedLoop:
             self.last_period = self.period_summary(k, failed=True)
             raise PlantInstabilityError(self.plant.warning_summary())
         if status == kernels.STATUS_GRASP:
-            self.plant.grasp()
-            self.grasp_time = self.time
+            self.weld_object()
+
+    def weld_object(self) -> None:
+        """The grasp rule fired: weld the object to the gripper, now (the kernel reported STATUS_GRASP)."""
+        self.plant.grasp()
+        self.grasp_time = self.time
 
     def _run_compiled(self, n_steps: int, noise: np.ndarray, references: np.ndarray, policy_input: np.ndarray,
                       mode: int) -> None:
