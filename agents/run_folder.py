@@ -383,7 +383,8 @@ def env_signature(env) -> dict[str, Any]:
     """What a trained policy depends on: the observation layout (names, sizes, scales, clip) and the action space."""
     base, space = env.unwrapped, env.action_space
     return {
-        "observation": {"size": int(base.layout.size), "clip": float(base.layout.clip),
+        # the size counts every stacked step (env key observation_history); the blocks are one step's
+        "observation": {"size": int(env.observation_space.shape[0]), "clip": float(base.layout.clip),
                         "blocks": [[b.name, int(b.size), float(b.scale)] for b in base.layout.blocks]},
         "action": {"shape": list(space.shape), "low": float(np.min(space.low)), "high": float(np.max(space.high))},
         "action_mode": base.action_mode.name,

@@ -123,7 +123,7 @@ class ODQuadVectorEnv(VectorEnv):
             logger.warn(short)
         self.control_steps_per_action = self.core.control_steps_per_action
         clip = self.core.layout.clip
-        self.single_observation_space = spaces.Box(-clip, clip, (self.core.layout.size,), np.float32)
+        self.single_observation_space = spaces.Box(-clip, clip, (self.core.observations.shape[1],), np.float32)
         self.single_action_space = action_space()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)

@@ -30,6 +30,7 @@ FAULTY = {
 CASES = {
     "hover_residual": ("ODQuad-Hover-v0", "residual", {"episode_duration": 1.5}),
     "hover_full": ("ODQuad-Hover-Full-v0", "full", {"episode_duration": 0.2}),  # 100 steps at 500 Hz
+    "hover_history": ("ODQuad-Hover-v0", "residual", {"episode_duration": 1.5, "observation_history": 3}),
     "track_faults": ("ODQuad-Track-v0", "residual", {"episode_duration": 2.0, **FAULTY}),
     "grasp_through_the_grasp": ("ODQuad-GraspTransport-v0", "residual", {}),
 }
@@ -108,6 +109,21 @@ def test_same_step_autoreset_returns_the_next_episode_and_keeps_the_last():
         assert np.array_equal(infos["final_obs"][e], last[e][0])
         assert infos["final_info"]["time"][e] == last[e][4]["time"]
         assert np.array_equal(observations[e], env.reset()[0])
+
+
+def test_the_observation_history_stacks_the_last_steps_newest_first():
+    env = gym.make("ODQuad-Hover-v0", observation_history=3)
+    width = env.unwrapped.layout.size
+    assert env.observation_space.shape == (3 * width,)
+    first, _ = env.reset(seed=4)
+    assert np.array_equal(first, np.tile(first[:width], 3))  # at reset the first one fills the history
+    steps = [first]
+    for _ in range(3):
+        steps.append(env.step(np.full(6, 0.3, np.float32))[0])
+    _, before, oldest = np.split(steps[-1], 3)
+    assert np.array_equal(before, steps[-2][:width]) and np.array_equal(oldest, steps[-3][:width])
+    single = gym.make("ODQuad-Hover-v0")  # one step's values are those of the env without history
+    assert np.array_equal(single.reset(seed=4)[0], first[:width])
 
 
 def test_the_step_kernel_is_the_readable_observation_reward_and_termination():

@@ -24,6 +24,7 @@ residual_filter_time_constant: 0.0       # s, first-order low-pass of the residu
 # --- observation
 lookahead: 0.5                           # s, look-ahead of the reference-offset observation
 observation_clip: 10.0                   # 1, normalized observations are clipped to +-this
+observation_history: 1                   # policy steps of observations stacked, newest first (1: off)
 # --- randomization at reset (uniform draws from env.np_random)
 initial_position_offset: 0.05            # m, max |offset| per axis of the initial position from the reference
 initial_attitude_offset_deg: 3.0         # deg, max |offset| per roll/pitch/yaw from the reference

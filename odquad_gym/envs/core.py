@@ -238,7 +238,7 @@ class CoreStep(NamedTuple):
     """What one :meth:`ODQuadCore.step` returns, arrays over the N worlds (a world that did not
     step keeps its last observation, reward 0, both flags False, every info mask False)."""
 
-    observations: np.ndarray  # (N, size) float32, the core's own buffer (copy it to keep it)
+    observations: np.ndarray  # (N, observation_history x size) float32, the core's own buffer (copy it to keep it)
     rewards: np.ndarray  # (N,)
     terminated: np.ndarray  # (N,) bool
     truncated: np.ndarray  # (N,) bool: the world's own episode length reached (not on a terminating step)
@@ -311,7 +311,11 @@ class ODQuadCore:
             world.action_mode = self.action_mode
         self.batch = BatchedClosedLoop([world.loop for world in self.worlds])
         self._bind_rows()
-        self.observations = np.zeros((self.size, self.layout.size), dtype=np.float32)
+        # the observation of the latest policy step (what the step kernel writes), and what the envs
+        # return: the latest observation_history of them, newest first (the same array when 1)
+        self.history = first.config["observation_history"]
+        self.frames = np.zeros((self.size, self.layout.size), dtype=np.float32)
+        self.observations = self.frames if self.history == 1 else np.tile(self.frames, self.history)
         self.episode_steps = np.zeros(self.size, dtype=np.int64)  # policy steps of each world's episode
         # when each world's next plant-side change is due (World.apply_plant_events); -inf: at once
         self.next_plant_event = np.full(self.size, -np.inf)
@@ -345,7 +349,9 @@ class ODQuadCore:
             self.episode_steps[e] = 0
             reference, ahead = world.references()
             step_kernel.write_observation(world.loop.state, world.held, reference, ahead, self.step_constants, raw,
-                                          self.observations[e])
+                                          self.frames[e])
+            if self.history > 1:  # no steps yet: the first observation stands for the ones before it
+                self.observations[e] = np.tile(self.frames[e], self.history)
             step_kernel.true_errors(world.data.qpos, world.data.qvel, world.held, reference, errors[e])
         return self.infos(rows, errors, np.zeros((self.size, len(REWARD_TERMS))), np.zeros(self.size, np.int64))
 
@@ -394,8 +400,12 @@ class ODQuadCore:
             qpos, qvel = self.batch.states()
         step_kernel.finish_steps(
             qpos, qvel, self.batch.state, self.held, period.steps, period.failed, active, references, ahead, actions,
-            collision, self.step_constants, self.observations, terms, errors, codes, rewards,
+            collision, self.step_constants, self.frames, terms, errors, codes, rewards,
         )  # fmt: skip
+        if self.history > 1:  # shift the stacked observations one step back, the newest in front
+            width = self.layout.size
+            self.observations[rows, width:] = self.observations[rows, :-width]
+            self.observations[rows, :width] = self.frames[rows]
         terminated = active & (codes != step_kernel.REASON_NONE)
         self.episode_steps += active
         truncated = active & ~terminated & (self.episode_steps >= self.max_episode_steps)

@@ -43,6 +43,8 @@ CONTROL_RATE_HZ = 1000  # physics and inner controller (plant timestep 1e-3 s)
 # Nyquist frequency of the 1 kHz sensor samples: a joint-rate filter cut-off at or above it
 # does not filter (its discretization aliases).
 SENSOR_NYQUIST_HZ = CONTROL_RATE_HZ / 2
+# a longer history than 16 policy steps is a recurrent policy's job, not a wider observation's
+MAX_OBSERVATION_HISTORY = 16
 
 
 # ----------------------------------------------------------------- env-specific validators
@@ -89,6 +91,8 @@ COMMON_SCHEMA: dict[str, Validator] = {
     # observation
     "lookahead": number(0.0, 10.0),
     "observation_clip": number(1.0, 1e6),
+    # observations stacked per policy step, newest first (1: off); the reset observation fills the rest
+    "observation_history": integer(1, MAX_OBSERVATION_HISTORY),
     # randomization at reset
     "initial_position_offset": number(0.0, 0.5),
     "initial_attitude_offset_deg": number(0.0, 20.0),

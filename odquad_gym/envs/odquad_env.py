@@ -94,7 +94,10 @@ class ODQuadEnv(gym.Env):
     **Observation** ``Box(-10, 10, (44,), float32)``: measured quantities (never the true
     state), each block divided by its scale and clipped to +-``observation_clip``. Errors
     are desired minus measured; "platform frame" is R0^T of the measured attitude.
-    ``env.unwrapped.layout.slices[name]`` gives each range.
+    ``env.unwrapped.layout.slices[name]`` gives each range. With ``observation_history`` k > 1
+    (default 1) the observation is the last k of these, newest first (``Box(-10, 10, (44 k,))``;
+    at reset the first one fills all k): the plant's per-episode gains and lags show in how it
+    answers the commands over a few steps, which one observation does not hold.
 
     =====  ================  =====  =========  ==================================================
     index  name              size   scale      meaning
@@ -250,7 +253,7 @@ class ODQuadEnv(gym.Env):
         self.control_steps_per_action = world.control_steps_per_action
         self.episode_duration, self.max_episode_steps = world.episode_duration, world.max_episode_steps
         clip = self.layout.clip
-        self.observation_space = spaces.Box(-clip, clip, (self.layout.size,), np.float32)
+        self.observation_space = spaces.Box(-clip, clip, (self.core.observations.shape[1],), np.float32)
         self.action_space = action_space()
         self.metadata = {**type(self).metadata, "render_fps": self.policy_rate_hz}
         self._renderer = None
