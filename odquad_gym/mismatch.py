@@ -64,7 +64,8 @@ RANGES = {
     "mocap_latency": interval(0.0, MAX_POSE_LATENCY),
     "linear_drag": interval(0.0, 5.0),
 }
-KEYS = ("enabled", "com_offset_max", *RANGES)
+SWITCHES = ("enabled", "probability")  # whether and how often an episode draws its plant
+KEYS = (*SWITCHES, "com_offset_max", *RANGES)
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,7 @@ class MismatchRanges:
     """The validated ``model_mismatch`` block."""
 
     enabled: bool
+    probability: float  # of a drawn plant in an enabled episode; the others fly the nominal one
     com_offset_max: float
     ranges: dict[str, np.ndarray]
 
@@ -83,6 +85,7 @@ class MismatchRanges:
         ranges = {name: validate(f"{key}.{name}", value[name]) for name, validate in RANGES.items()}
         return cls(
             enabled=as_bool(f"{key}.enabled", value["enabled"]),
+            probability=number(0.0, 1.0)(f"{key}.probability", value["probability"]),
             com_offset_max=number(0.0, 0.05)(f"{key}.com_offset_max", value["com_offset_max"]),
             ranges=ranges,
         )
@@ -118,6 +121,14 @@ class Mismatch:
     def sensor_noise(self, noise: SensorNoise) -> SensorNoise:
         """The episode's sensor model: ``noise`` with the motion-capture latency."""
         return replace(noise, pose_latency=self.mocap_latency)
+
+
+def draw_plant(rng: np.random.Generator, ranges: MismatchRanges) -> Mismatch | None:
+    """An enabled episode's plant: drawn with ``probability``, else None (the nominal plant). At
+    probability 1 no draw decides it, so that the plant is the one drawn before the key existed."""
+    if ranges.probability < 1.0 and rng.random() >= ranges.probability:
+        return None
+    return sample_mismatch(rng, ranges)
 
 
 def sample_mismatch(rng: np.random.Generator, ranges: MismatchRanges) -> Mismatch:

@@ -20,7 +20,7 @@ def _block(**changes):
     env = gym.make("ODQuad-Hover-v0").unwrapped
     ranges = env.config["model_mismatch"]
     block = {key: value.tolist() for key, value in ranges.ranges.items()}
-    block.update(enabled=True, com_offset_max=ranges.com_offset_max, **changes)
+    block.update(enabled=True, probability=1.0, com_offset_max=ranges.com_offset_max, **changes)
     return block
 
 
@@ -42,6 +42,23 @@ def test_draws_stay_in_their_ranges_and_repeat_for_a_seed():
     narrow = MismatchRanges.from_dict("model_mismatch", {**block, "thrust_gain": [1.0, 1.0]})
     changed = sample_mismatch(np.random.default_rng(3), narrow)
     assert np.array_equal(changed.mass_scale, again.mass_scale) and np.all(changed.thrust_gain == 1.0)
+
+
+def test_a_mismatch_probability_mixes_nominal_episodes_in_and_keeps_the_drawn_plants_at_one():
+    always = gym.make("ODQuad-Hover-v0", model_mismatch=ON)
+    mixed = gym.make("ODQuad-Hover-v0", model_mismatch={**ON, "probability": 0.5})
+    explicit = gym.make("ODQuad-Hover-v0", model_mismatch={**ON, "probability": 1.0})
+    drawn = 0
+    for seed in range(40):
+        plant = always.reset(seed=seed)[1]["mismatch"]
+        assert explicit.reset(seed=seed)[1]["mismatch"] == plant  # probability 1: the plants drawn without the key
+        mixed_plant = mixed.reset(seed=seed)[1]["mismatch"]
+        drawn += bool(mixed_plant)
+        if not mixed_plant:  # a nominal episode: the vehicle the controller knows
+            assert np.array_equal(mixed.unwrapped.plant.model.body_mass, gym.make("ODQuad-Hover-v0").unwrapped.plant.model.body_mass)
+    assert 10 <= drawn <= 30  # about half of 40
+    with pytest.raises(ValueError, match="model_mismatch.probability"):
+        gym.make("ODQuad-Hover-v0", model_mismatch={**ON, "probability": 1.5})
 
 
 def test_env_reset_reproduces_the_episode_plant_and_reports_it():

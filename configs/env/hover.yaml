@@ -47,6 +47,7 @@ fault_servo_start_range: [0.0, 10.0]     # s, onset (first policy step at or aft
 #     controller and observer know; off by default; each value uniform in [low, high] per episode (per body/rotor/servo)
 model_mismatch:
   enabled: false                         # true: draw an episode's plant; false: the nominal plant (v0)
+  probability: 1.0                       # 1, chance that an enabled episode draws its plant; else the nominal one
   mass_scale: [0.9, 1.1]                 # 1, each vehicle body's mass (platform, mobile frame, rotor frame)
   inertia_scale: [0.8, 1.2]              # 1, each body's principal inertias, per axis
   com_offset_max: 0.01                   # m, platform CoM shift per axis in [-max, max]; <= 0.05

@@ -23,14 +23,14 @@ from typing import Any
 import numpy as np
 
 from odquad_gym import cli
-from odquad_gym.mismatch import KEYS, RANGES
+from odquad_gym.mismatch import KEYS, RANGES, SWITCHES
 
 # each effect's value that leaves the plant nominal (rotor_time_constant: the nominal lag, set per env)
 NEUTRAL: dict[str, Any] = {
     "mass_scale": [1.0, 1.0], "inertia_scale": [1.0, 1.0], "com_offset_max": 0.0, "thrust_gain": [1.0, 1.0],
     "drag_ratio_scale": [1.0, 1.0], "servo_gain": [1.0, 1.0], "mocap_latency": [0.0, 0.0], "linear_drag": [0.0, 0.0],
 }
-EFFECTS = tuple(key for key in KEYS if key != "enabled")
+EFFECTS = tuple(key for key in KEYS if key not in SWITCHES)
 assert set(EFFECTS) == set(RANGES) | {"com_offset_max"}
 
 

@@ -25,7 +25,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from odquad_gym.faults import FaultPlan, sample_faults
-from odquad_gym.mismatch import Mismatch, sample_mismatch
+from odquad_gym.mismatch import Mismatch, draw_plant
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant import GraspRule, ODQuadPlant, SceneGeometry
 from odquad_gym.rotations import rpy_to_matrix
@@ -207,5 +207,5 @@ class Task:
         mismatch = None
         ranges = config["model_mismatch"]
         if ranges.enabled:  # one draw, only when on: with it off the stream is the one without it
-            mismatch = sample_mismatch(np.random.default_rng(int(rng.integers(2**63))), ranges)
+            mismatch = draw_plant(np.random.default_rng(int(rng.integers(2**63))), ranges)
         return EpisodeSetup(sample, duration, initial_q, initial_qd, friction, wind, sensor_seed, faults, mismatch)
