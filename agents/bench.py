@@ -47,13 +47,13 @@ def ppo_steps_per_s(config_path: Path, rollouts: int, config: dict[str, Any] | N
             return True
 
     from .config import load_config
-    from .ppo import build_ppo, hover_action, make_env, make_training_env
+    from .ppo import build_model, hover_action, make_env, make_training_env
 
     config = config if config is not None else load_config(config_path)
     with make_env(config["env_id"], config["action_mode"], config["env_overrides"], config["max_episode_steps"]) as probe:
         hover = hover_action(probe)  # a full-mode config's action_net_bias "hover"
     venv = make_training_env(config, seed=0)
-    model = build_ppo(config, venv, seed=0, hover=hover)
+    model = build_model(config, venv, seed=0, hover=hover)
     timer = RolloutTimer()
     steps = rollouts * config["n_steps"] * config["n_envs"]
     start = time.perf_counter()

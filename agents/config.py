@@ -20,11 +20,13 @@ import numpy as np
 import yaml
 
 from odquad_gym.config import CONFIG_DIR, boolean, choice, did_you_mean, integer, load_yaml, number, optional, quote
+from odquad_gym.envs.env_config import MAX_OBSERVATION_HISTORY
 
 DEFAULT_CONFIG = CONFIG_DIR / "ppo_residual_hover_mismatch.yaml"
 Validator = Callable[[str, Any], Any]
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
+ALGORITHMS = ("ppo", "sac")
 VEC_ENVS = ("batched", "dummy", "subproc")
 MAX_SEED = 2**31 - 1
 MAX_ENVS = 256
@@ -34,7 +36,7 @@ MAX_EPISODE_STEPS = 2**31 - 1
 MAX_ARTIFACT_BYTES = 1 << 30
 MAX_ROLLOUT_BYTES = 1 << 30  # SB3's rollout buffer: per step the observation, the action and 6 float32
 POLICY_FILE_BYTES_PER_PARAMETER = 12  # policy.pt: each weight and Adam's two moments, float32
-OBSERVATION_SIZE_BOUND = 44 * 16  # the envs' observations: 44 values x observation_history (at most 16)
+OBSERVATION_SIZE_BOUND = 128  # per policy step of observation_history (the envs' observations have 44 values)
 ACTION_SIZE = 6
 ENV_PREFIX = "ODQuad-"
 CLI_OVERRIDES = ("total_timesteps", "seed", "n_envs", "vec_env")
@@ -85,6 +87,28 @@ def action_bias(key: str, value: Any) -> str | list[float]:
     if not isinstance(value, list) or len(value) != ACTION_SIZE:
         raise ValueError(f"{key}: expected 'zero', 'hover' or a list of 6 numbers in [-1, 1], got {quote(value)}")
     return [number(-1.0, 1.0)(f"{key}[{i}]", v) for i, v in enumerate(value)]
+
+
+def auto_or(validate: Validator) -> Validator:
+    """``"auto"`` (SB3's own choice) or what ``validate`` accepts."""
+
+    def check(key: str, value: Any) -> Any:
+        return value if value == "auto" else validate(key, value)
+
+    return check
+
+
+def entropy_coefficient(key: str, value: Any) -> str | float:
+    """SAC's ``ent_coef``: a number, ``auto`` (learned from 1) or ``auto_<x>`` (learned from x > 0), as SB3 takes it."""
+    if isinstance(value, str) and value.startswith("auto_"):
+        try:
+            initial = float(value[len("auto_"):])
+        except ValueError:
+            initial = -1.0
+        if not 0.0 < initial <= 1e3:
+            raise ValueError(f"{key}: {quote(value)} is not auto_<x> with 0 < x <= 1000, e.g. auto_0.1")
+        return value
+    return auto_or(number(0.0, 1e3))(key, value)
 
 
 def env_id(key: str, value: Any) -> str:
@@ -151,13 +175,21 @@ SCHEMA: dict[str, Validator] = {
     "policy_kwargs": mapping({"net_arch": net_arch, "activation_fn": choice(*ACTIVATIONS),
                               "log_std_init": number(-20.0, 5.0), "ortho_init": boolean()}),
     "policy_init": mapping({"action_net_gain": optional(number(0.0)), "action_net_bias": action_bias}),
+    # the learner: PPO (the keys above) or SAC (its own keys in sac, and learning_rate, batch_size, gamma,
+    # policy_kwargs, policy_init of the keys above), on the same envs; ent_coef and target_entropy: a number or
+    # auto (SB3's: learned from 1 or, auto_<x>, from x; target -6)
+    "algorithm": choice(*ALGORITHMS),
+    "sac": optional(mapping({"buffer_size": integer(1, MAX_TIMESTEPS), "learning_starts": integer(0, MAX_TIMESTEPS),
+                             "tau": number(0.0, 1.0, low_open=True), "train_freq": integer(1),
+                             "gradient_steps": integer(1, 1000), "ent_coef": entropy_coefficient,
+                             "target_entropy": auto_or(number(-1e3, 1e3))})),
     # before PPO, DAgger rounds of the analytic controller into the policy (agents.cloning); null = off
     "behaviour_cloning": optional(mapping({"rounds": integer(1, 100), "steps_per_round": integer(1, MAX_TIMESTEPS),
                                            "epochs": integer(1, 1000), "batch_size": integer(1),
                                            "learning_rate": number(0.0, 1.0, low_open=True)})),
 }
 # keys a config may leave out (run folders written before them stay readable), with the value they then take
-OPTIONAL_KEYS: dict[str, Any] = {"behaviour_cloning": None}
+OPTIONAL_KEYS: dict[str, Any] = {"behaviour_cloning": None, "algorithm": "ppo", "sac": None}
 
 
 def check_section(data: Mapping[str, Any], schema: Mapping[str, Validator], where: str) -> dict[str, Any]:
@@ -172,13 +204,17 @@ def check_section(data: Mapping[str, Any], schema: Mapping[str, Validator], wher
     return {key: schema[key](f"{prefix}{key}", data[key]) for key in schema}
 
 
-def policy_parameters(net_arch: list[int] | Mapping[str, list[int]], observation_size: int, action_size: int) -> int:
-    """The parameters of SB3's MlpPolicy of ``net_arch`` (separate actor and critic, log_std)."""
+def policy_parameters(net_arch: list[int] | Mapping[str, list[int]], observation_size: int, action_size: int,
+                      algorithm: str = "ppo") -> int:
+    """The parameters of SB3's MlpPolicy of ``net_arch``: PPO's actor, critic and log_std; SAC's actor (mean and
+    log_std layers) and its two Q-nets of the observation and action, each with a target copy."""
     pi, vf = (net_arch["pi"], net_arch["vf"]) if isinstance(net_arch, Mapping) else (net_arch, net_arch)
 
-    def chain(sizes: list[int], out: int) -> int:
-        return sum((a + 1) * b for a, b in pairwise([observation_size, *sizes, out]))
+    def chain(sizes: list[int], out: int, inputs: int = observation_size) -> int:
+        return sum((a + 1) * b for a, b in pairwise([inputs, *sizes, out]))
 
+    if algorithm == "sac":
+        return chain(pi, 2 * action_size) + 4 * chain(vf, 1, observation_size + action_size)
     return chain(pi, action_size) + chain(vf, 1) + action_size
 
 
@@ -191,6 +227,9 @@ def validate_config(raw: Mapping[str, Any], where: str = "config") -> dict[str, 
     except ValueError as error:
         raise ValueError(f"{where}: {error}") from None
     cloning = config["behaviour_cloning"]
+    history = config["env_overrides"].get("observation_history", 1)  # checked by the env; bounded here
+    steps = history if isinstance(history, int) and 1 <= history <= MAX_OBSERVATION_HISTORY else MAX_OBSERVATION_HISTORY
+    observation_bound = OBSERVATION_SIZE_BOUND * steps
     if config["total_timesteps"] == 0 and cloning is None:
         raise ValueError(f"{where}: total_timesteps: 0 steps of PPO is a run only with behaviour_cloning")
     if cloning is not None:
@@ -198,26 +237,36 @@ def validate_config(raw: Mapping[str, Any], where: str = "config") -> dict[str, 
             raise ValueError(f"{where}: behaviour_cloning: the expert is the controller's command that full actions "
                              "replace; a residual policy has nothing to clone (its expert is zero)")
         samples = cloning["rounds"] * cloning["steps_per_round"]
-        if 4 * samples * (OBSERVATION_SIZE_BOUND + ACTION_SIZE) > MAX_ROLLOUT_BYTES:
+        if 4 * samples * (observation_bound + ACTION_SIZE) > MAX_ROLLOUT_BYTES:
             raise ValueError(f"{where}: behaviour_cloning.steps_per_round: rounds x steps_per_round = {samples} "
                              f"samples would take more than {MAX_ROLLOUT_BYTES / 2**30:g} GiB; lower either")
+    if (config["algorithm"] == "sac") != (config["sac"] is not None):
+        raise ValueError(f"{where}: sac: give the sac section exactly when algorithm is sac "
+                         f"(algorithm {config['algorithm']!r}, sac {quote(config['sac'])})")
+    if config["algorithm"] == "sac":
+        if cloning is not None:
+            raise ValueError(f"{where}: behaviour_cloning: fits PPO's mean action; with algorithm sac set it to null")
+        replay_bytes = 4 * config["sac"]["buffer_size"] * (2 * observation_bound + ACTION_SIZE + 2)
+        if replay_bytes > MAX_ROLLOUT_BYTES:
+            raise ValueError(f"{where}: sac.buffer_size: a replay buffer of {config['sac']['buffer_size']} steps would "
+                             f"take ~{replay_bytes / 2**30:.1f} GiB, more than {MAX_ROLLOUT_BYTES / 2**30:g} GiB")
     buffer = config["n_steps"] * config["n_envs"]
     if buffer < 2:
         raise ValueError(f"{where}: n_steps: n_steps x n_envs = {buffer} must be > 1")
-    rollout_bytes = 4 * buffer * (OBSERVATION_SIZE_BOUND + ACTION_SIZE + 6)
+    rollout_bytes = 4 * buffer * (observation_bound + ACTION_SIZE + 6)
     if rollout_bytes > MAX_ROLLOUT_BYTES:
         raise ValueError(f"{where}: n_steps: the rollout of n_steps x n_envs = {buffer} steps would take "
                          f"~{rollout_bytes / 2**30:.1f} GiB, more than {MAX_ROLLOUT_BYTES / 2**30:g} GiB; "
                          "lower n_steps or n_envs")
     # what --resume and evaluate read back is bounded: the policy must fit (the envs' observations taken as 128)
     arch = config["policy_kwargs"]["net_arch"]
-    parameters = policy_parameters(arch, OBSERVATION_SIZE_BOUND, ACTION_SIZE)
+    parameters = policy_parameters(arch, observation_bound, ACTION_SIZE, config["algorithm"])
     size = POLICY_FILE_BYTES_PER_PARAMETER * parameters
     if size > MAX_ARTIFACT_BYTES:
         raise ValueError(f"{where}: policy_kwargs.net_arch: {quote(arch)} has {parameters} parameters: its "
                          f"policy.pt would be ~{size / 2**30:.2f} GiB, more than the {MAX_ARTIFACT_BYTES / 2**30:g} "
                          "GiB that --resume and evaluate read; use fewer or narrower layers")
-    if config["batch_size"] > buffer:
+    if config["algorithm"] == "ppo" and config["batch_size"] > buffer:
         raise ValueError(f"{where}: batch_size: {config['batch_size']} is larger than the rollout "
                          f"(n_steps x n_envs = {buffer})")
     return config

@@ -1,4 +1,4 @@
-"""PPO from a validated training config (:mod:`agents.config`): envs, VecNormalize, the model.
+"""PPO (or SAC) from a validated training config (:mod:`agents.config`): envs, VecNormalize, the model.
 
 The eval env never updates the statistics and never normalizes rewards (``EvalCallback``
 copies the training statistics into it before each evaluation).
@@ -151,76 +151,111 @@ def policy_kwargs(config: Mapping[str, Any]) -> dict[str, Any]:
 
     spec = config["policy_kwargs"]
     arch = spec["net_arch"]
-    return {"net_arch": dict(arch) if isinstance(arch, Mapping) else list(arch),
-            "activation_fn": getattr(nn, ACTIVATION_NAMES[spec["activation_fn"]]),
-            "log_std_init": float(spec["log_std_init"]), "ortho_init": bool(spec["ortho_init"])}
+    if isinstance(arch, Mapping):  # SAC names its critics' layers qf
+        arch = {"pi": arch["pi"], "qf": arch["vf"]} if config["algorithm"] == "sac" else dict(arch)
+    kwargs = {"net_arch": arch if isinstance(arch, Mapping) else list(arch),
+              "activation_fn": getattr(nn, ACTIVATION_NAMES[spec["activation_fn"]]),
+              "log_std_init": float(spec["log_std_init"])}
+    return kwargs if config["algorithm"] == "sac" else {**kwargs, "ortho_init": bool(spec["ortho_init"])}
 
 
 @functools.cache
-def ppo_class():
-    """SB3's PPO with its update counter public: ``n_updates`` (TensorBoard's ``train/n_updates``), which a
-    save records and a resume restores. SB3 keeps the counter private, with no getter or setter."""
-    from stable_baselines3 import PPO
+def algorithm_class(name: str = "ppo"):
+    """SB3's PPO or SAC with its update counter public: ``n_updates`` (TensorBoard's ``train/n_updates``), which
+    a save records and a resume restores. SB3 keeps the counter private, with no getter or setter."""
+    from stable_baselines3 import PPO, SAC
 
-    class RunPPO(PPO):
+    class Counted:
         @property
         def n_updates(self) -> int:
-            """PPO's gradient updates so far."""
+            """Gradient updates so far."""
             return int(self._n_updates)
 
         @n_updates.setter
         def n_updates(self, value: int) -> None:
             self._n_updates = int(value)
 
-    return RunPPO
+    return type(f"Run{name.upper()}", (Counted, {"ppo": PPO, "sac": SAC}[name]), {})
 
 
-def new_ppo(config: Mapping[str, Any], env, seed: int, tensorboard_log: str | None = None):
-    PPO = ppo_class()
-    schedules = {key: make_schedule(config[key]) for key in ("learning_rate", "clip_range", "clip_range_vf")}
-    return PPO(config["policy"], env, seed=seed, tensorboard_log=tensorboard_log, policy_kwargs=policy_kwargs(config),
-               **schedules, **{key: config[key] for key in PPO_KEYS})
+def new_model(config: Mapping[str, Any], env, seed: int, tensorboard_log: str | None = None):
+    learner = algorithm_class(config["algorithm"])
+    common = {"seed": seed, "tensorboard_log": tensorboard_log, "policy_kwargs": policy_kwargs(config),
+              "learning_rate": make_schedule(config["learning_rate"]), "verbose": config["verbose"],
+              "device": config["device"]}
+    if config["algorithm"] == "sac":
+        return learner(config["policy"], env, batch_size=config["batch_size"], gamma=config["gamma"], **common,
+                       **config["sac"])
+    schedules = {key: make_schedule(config[key]) for key in ("clip_range", "clip_range_vf")}
+    return learner(config["policy"], env, **common, **schedules,
+                   **{key: config[key] for key in PPO_KEYS if key not in common})
 
 
-def build_ppo(config: Mapping[str, Any], env, seed: int, tensorboard_log: str | None = None,
-              hover: np.ndarray | None = None):
-    """A fresh PPO model; its final action layer re-initialized as ``policy_init`` says."""
+def action_layers(policy) -> tuple[Any, Any | None]:
+    """The final layer of the policy's mean action, and SAC's state-dependent log-std layer (None for PPO)."""
+    actor = getattr(policy, "actor", None)
+    return (actor.mu, actor.log_std) if actor is not None else (policy.action_net, None)
+
+
+def build_model(config: Mapping[str, Any], env, seed: int, tensorboard_log: str | None = None,
+                hover: np.ndarray | None = None):
+    """A fresh model; its final action layer re-initialized as ``policy_init`` says (SAC's log-std layer to
+    ``log_std_init`` everywhere, PPO's own starting std, which SB3 leaves to gSDE alone)."""
     import torch
     from torch import nn
 
-    model = new_ppo(config, env, seed, tensorboard_log)
+    model = new_model(config, env, seed, tensorboard_log)
     gain, bias = config["policy_init"]["action_net_gain"], config["policy_init"]["action_net_bias"]
     if bias == "hover" and hover is None:
         raise ValueError("policy_init.action_net_bias: 'hover' needs the env's hover command")
     bias = np.zeros(6) if bias == "zero" else hover if bias == "hover" else bias
-    layer = model.policy.action_net
+    layer, log_std = action_layers(model.policy)
     with torch.no_grad():
         if gain == 0.0:
             layer.weight.zero_()
         elif gain is not None:
             nn.init.orthogonal_(layer.weight, gain=gain)
         layer.bias.copy_(torch.as_tensor(np.asarray(bias, dtype=float), dtype=layer.bias.dtype))
+        if log_std is not None:
+            log_std.weight.zero_()
+            log_std.bias.fill_(float(config["policy_kwargs"]["log_std_init"]))
     return model
 
 
 def build_policy(config: Mapping[str, Any], observation_space, action_space):
-    """The policy network ``PPO(config)`` builds for these spaces, on the CPU, for evaluation."""
-    from stable_baselines3 import PPO
+    """The policy network the config's model builds for these spaces, on the CPU, for evaluation."""
+    learner = algorithm_class(config["algorithm"])
+    extra = {} if config["algorithm"] == "sac" else {"use_sde": config["use_sde"]}
+    return learner.policy_aliases[config["policy"]](observation_space, action_space, lambda _: 0.0,
+                                                    **extra, **policy_kwargs(config))
 
-    return PPO.policy_aliases[config["policy"]](observation_space, action_space, lambda _: 0.0,
-                                                use_sde=config["use_sde"], **policy_kwargs(config))
+
+def optimizers(model) -> dict[str, Any]:
+    """The model's torch optimizers by name: ``policy`` (PPO's, SAC's actor's), SAC's ``critic`` and, with a
+    learned entropy coefficient, ``ent_coef``."""
+    if not hasattr(model, "critic"):
+        return {"policy": model.policy.optimizer}
+    found = {"policy": model.actor.optimizer, "critic": model.critic.optimizer}
+    return found if model.ent_coef_optimizer is None else {**found, "ent_coef": model.ent_coef_optimizer}
 
 
-def restore_ppo(config: Mapping[str, Any], env, state, seed: int, tensorboard_log: str | None = None):
-    """A PPO model with a saved state (:class:`agents.run_folder.SavedState`): weights, Adam's moments, counters."""
-    model = new_ppo(config, env, seed, tensorboard_log)
+def restore_model(config: Mapping[str, Any], env, state, seed: int, tensorboard_log: str | None = None):
+    """A model with a saved state (:class:`agents.run_folder.SavedState`): weights, Adam's moments, counters
+    (SAC: its entropy coefficient too; the replay buffer is not saved, so it starts empty)."""
+    import torch
+
+    model = new_model(config, env, seed, tensorboard_log)
     try:
         model.policy.load_state_dict(state.policy)
-        model.policy.optimizer.load_state_dict(state.optimizer)
+        saved = {"policy": state.optimizer, **state.optimizers}
+        for name, optimizer in optimizers(model).items():
+            optimizer.load_state_dict(saved[name])
+        if state.log_ent_coef is not None and getattr(model, "log_ent_coef", None) is not None:
+            with torch.no_grad():
+                model.log_ent_coef.copy_(state.log_ent_coef)
     except (RuntimeError, KeyError, TypeError, ValueError) as error:  # missing keys, shapes, param groups
         raise IncompatibleRunError(f"{state.where}: the saved weights do not fit the config's policy "
                                    f"({' '.join(str(error).split())[:200]})") from None
     model.num_timesteps = state.num_timesteps
     model.n_updates = state.n_updates
     return model
-

@@ -32,7 +32,7 @@ from odquad_gym.config import quote, read_json
 
 from .config import MAX_ARTIFACT_BYTES, env_kwargs
 from .errors import IncompatibleRunError, IncompleteSaveError, RunFolderBusyError, RunFolderError
-from .ppo import STATS_KEYS, apply_stats, build_policy, make_env, normalized, stats_arrays
+from .ppo import STATS_KEYS, apply_stats, build_policy, make_env, normalized, optimizers, stats_arrays
 
 MODEL_FILE, VECNORMALIZE_FILE, POLICY_FILE, STATS_FILE = "model.zip", "vecnormalize.pkl", "policy.pt", "vecnormalize.npz"
 BEST_PREFIX = "best_"
@@ -120,12 +120,17 @@ def artifact_paths(folder: str | os.PathLike, prefix: str = "") -> dict[str, Pat
 
 
 def save_artifacts(model, folder: str | os.PathLike, prefix: str = "", sb3: bool = True) -> None:
-    """Save an SB3 PPO and its VecNormalize: the safe pair (both with ``model.num_timesteps``), then SB3's pair."""
+    """Save an SB3 PPO or SAC and its VecNormalize: the safe pair (both with ``model.num_timesteps``), then SB3's pair."""
     import torch
 
     paths, steps = artifact_paths(folder, prefix), int(model.num_timesteps)
-    state = {"format": ARTIFACT_FORMAT, "num_timesteps": steps, "n_updates": model.n_updates,  # ppo.ppo_class
-             "policy": model.policy.state_dict(), "optimizer": model.policy.optimizer.state_dict()}
+    others = {name: optimizer.state_dict() for name, optimizer in optimizers(model).items()}
+    state = {"format": ARTIFACT_FORMAT, "num_timesteps": steps, "n_updates": model.n_updates,  # ppo.algorithm_class
+             "policy": model.policy.state_dict(), "optimizer": others.pop("policy")}
+    if others:  # SAC: its critic's and entropy coefficient's optimizers, and the coefficient
+        state["optimizers"] = others
+    if (log_ent_coef := getattr(model, "log_ent_coef", None)) is not None:
+        state["log_ent_coef"] = log_ent_coef.detach().clone()
     atomic_write(paths["policy"], lambda handle: torch.save(state, handle))
     vec_normalize = model.get_vec_normalize_env()
     if vec_normalize is not None:
@@ -213,8 +218,26 @@ def read_policy_state(path: Path, where: str) -> dict[str, Any]:
         raise RunFolderError(f"{where}: the policy weights are not all tensors")
     if not all(bool(torch.isfinite(v).all()) for v in state["policy"].values() if v.is_floating_point()):
         raise RunFolderError(f"{where}: the policy weights are not all finite (NaN or inf)")
-    # the shape of a torch optimizer's state_dict: state {int: {name: tensor}}, param_groups [{...}]
-    optimizer_state, groups = state["optimizer"].get("state"), state["optimizer"].get("param_groups")
+    others = state.setdefault("optimizers", {})
+    if not isinstance(others, dict) or not all(isinstance(name, str) for name in others):
+        raise RunFolderError(f"{where}: optimizers is not a mapping of names to optimizer states")
+    for optimizer in (state["optimizer"], *others.values()):
+        check_optimizer_state(optimizer, where)
+    log_ent_coef = state.setdefault("log_ent_coef", None)
+    if log_ent_coef is not None and not (isinstance(log_ent_coef, torch.Tensor) and log_ent_coef.is_floating_point()
+                                         and bool(torch.isfinite(log_ent_coef).all())):
+        raise RunFolderError(f"{where}: log_ent_coef is not a finite tensor")
+    return state
+
+
+def check_optimizer_state(optimizer: Any, where: str) -> None:
+    """RunFolderError unless ``optimizer`` has the shape of a torch optimizer's state_dict: state {int: {name:
+    finite tensor or number}}, param_groups [{params: [int], lr, eps >= 0, other plain values}]."""
+    import torch
+
+    if not isinstance(optimizer, dict):
+        raise RunFolderError(f"{where}: the optimizer state is not a torch optimizer's (state, param_groups)")
+    optimizer_state, groups = optimizer.get("state"), optimizer.get("param_groups")
     if not isinstance(optimizer_state, dict) or not isinstance(groups, list) or not all(isinstance(g, dict) for g in groups):
         raise RunFolderError(f"{where}: the optimizer state is not a torch optimizer's (state, param_groups)")
     for group in groups:
@@ -231,7 +254,6 @@ def read_policy_state(path: Path, where: str) -> dict[str, Any]:
                                                 and (not v.is_floating_point() or bool(torch.isfinite(v).all())))
                 for v in entry.values()):
             raise RunFolderError(f"{where}: the optimizer's state is corrupt (not finite tensors)")
-    return state
 
 
 def read_stats(path: Path, where: str) -> dict[str, np.ndarray]:
@@ -271,6 +293,8 @@ class SavedState:
     policy: dict[str, Any]
     optimizer: dict[str, Any]
     stats: dict[str, np.ndarray] | None
+    optimizers: dict[str, dict[str, Any]] = field(default_factory=dict)  # SAC's critic's and ent_coef's
+    log_ent_coef: Any = None  # SAC's learned entropy coefficient (a tensor), None for PPO
 
 
 def read_state(folder: str | os.PathLike, prefix: str = "", needs_stats: bool = True) -> SavedState:
@@ -291,7 +315,7 @@ def read_state(folder: str | os.PathLike, prefix: str = "", needs_stats: bool = 
                 f"{int(stats['num_timesteps'])}) are from different saves (a save was cut short, or one is being "
                 "written now)")
     return SavedState(str(paths["policy"]), state["num_timesteps"], state["n_updates"], state["policy"],
-                      state["optimizer"], stats)
+                      state["optimizer"], stats, state["optimizers"], state["log_ent_coef"])
 
 
 def read_pickled_state(folder: str | os.PathLike, prefix: str, needs_stats: bool, trust_pickle: bool) -> SavedState:

@@ -39,7 +39,7 @@ from .config import MAX_SEED, MAX_TIMESTEPS, SCHEMA, dump_config, load_config, v
 
 SWEEP_FILE, SWEEP_FORMAT, CONFIGS_DIR, RUNS_DIR, RAY_DIR, LOCK_FILE = "sweep.json", 1, "configs", "runs", "ray", ".sweep.lock"
 # the mapping sections of a training config: a config's override of one is merged into the base's
-SECTIONS = ("env_overrides", "normalize", "eval", "comparison", "policy_kwargs", "policy_init")
+SECTIONS = ("env_overrides", "normalize", "eval", "comparison", "policy_kwargs", "policy_init", "sac")
 SWEEP_KEYS = ("seed", "total_timesteps")  # set per trial by the sweep, not by a config
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.=+-]{0,99}")
 MAX_TRIALS = 10_000  # a grid larger than this is a typo, not a sweep

@@ -341,6 +341,8 @@ def _prepare_resume(path: Path, overrides, trust_pickle: bool) -> Prepared:
             state = rf.read_pickled_state(path, "", needs_stats, trust_pickle)
         elif state is None:
             notes.append("the run had saved nothing yet: it starts again at step 0")
+        if state is not None and config["algorithm"] == "sac":
+            notes.append("SAC's replay buffer is not saved (safe formats only): this session starts with an empty one")
         return Prepared(config, RunFolder(path, manifest, lock), hover, state, notes)
     except BaseException:
         lock.release()
@@ -383,7 +385,7 @@ def train(config_path: str | os.PathLike | None = DEFAULT_CONFIG, *, overrides: 
           run_dir: str | os.PathLike | None = None, resume: str | os.PathLike | None = None, progress_bar: bool = True,
           compare: bool = True, command: str | None = None, handle_signals: bool = True,
           trust_pickle: bool = False) -> TrainResult:
-    """Train (or continue) a PPO run; returns where it ended. See the module docstring."""
+    """Train (or continue) a PPO or SAC run; returns where it ended. See the module docstring."""
     command = command if command is not None else shlex.join([sys.executable, *sys.argv])
     if resume is not None:
         prepared = _prepare_resume(Path(resume), overrides, trust_pickle)
@@ -436,9 +438,9 @@ def _run(prepared: Prepared, command: str, progress_bar: bool, handle_signals: b
     eval_env, flag, model, begun = None, StopFlag(), None, False  # begun: run.json has this session
     try:
         if state is not None:
-            model = ppo.restore_ppo(config, venv, state, seed=seed, tensorboard_log=tb_dir)
+            model = ppo.restore_model(config, venv, state, seed=seed, tensorboard_log=tb_dir)
         else:
-            model = ppo.build_ppo(config, venv, seed=seed, tensorboard_log=tb_dir, hover=prepared.hover)
+            model = ppo.build_model(config, venv, seed=seed, tensorboard_log=tb_dir, hover=prepared.hover)
         Progress, Checkpoint, SeededEval = _callbacks()
         callbacks = [Progress(flag)]
         if config["checkpoint_freq"] > 0 or config["checkpoint_minutes"] > 0:
@@ -464,7 +466,8 @@ def _run(prepared: Prepared, command: str, progress_bar: bool, handle_signals: b
                   f"{config['total_timesteps']}, {config['n_envs']} x {config['vec_env']} envs", flush=True)
             with flag if handle_signals else contextlib.nullcontext():
                 try:
-                    model.learn(remaining, callback=callbacks, reset_num_timesteps=start_steps == 0, tb_log_name="PPO",
+                    model.learn(remaining, callback=callbacks, reset_num_timesteps=start_steps == 0,
+                                tb_log_name=config["algorithm"].upper(),
                                 progress_bar=progress_bar)
                 except KeyboardInterrupt:
                     flag.signal = flag.signal or signal.SIGINT
@@ -486,7 +489,7 @@ def _run(prepared: Prepared, command: str, progress_bar: bool, handle_signals: b
 
 def build_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(prog="train.py",
-                            description="Train a PPO policy on an ODQuad env from a YAML config (configs/ppo_*.yaml).")
+                            description="Train a PPO (or SAC) policy on an ODQuad env from a YAML config (configs/ppo_*.yaml).")
     default = DEFAULT_CONFIG.relative_to(DEFAULT_CONFIG.parent.parent)
     parser.add_argument("--config", type=Path, default=None, help=f"training config (default {default})")
     parser.add_argument("--total-timesteps", type=int_in(1, MAX_TIMESTEPS), default=None,

@@ -212,12 +212,12 @@ def test_resume_restores_optimizer_and_counters(tiny_run, tmp_path):
     saved = rf.read_state(folder)
     assert saved.num_timesteps == 256 and saved.n_updates > 0
     assert saved.optimizer["state"], "Adam moments are saved"
-    from agents.ppo import make_training_env, restore_ppo
+    from agents.ppo import make_training_env, restore_model
 
     config = load_config(folder / rf.CONFIG_FILE)
     venv = make_training_env(config, seed=0, stats=saved.stats)
     try:
-        model = restore_ppo(config, venv, saved, seed=0)
+        model = restore_model(config, venv, saved, seed=0)
         assert model.num_timesteps == 256 and model.n_updates == saved.n_updates
         restored = model.policy.optimizer.state_dict()
         for key, moments in saved.optimizer["state"].items():
@@ -452,7 +452,7 @@ def test_ctrl_c_during_setup_leaves_a_resumable_folder(tmp_path, monkeypatch):
         raise KeyboardInterrupt
 
     config = write_config(tmp_path, total_timesteps=128)
-    monkeypatch.setattr(agents.ppo, "build_ppo", interrupted)
+    monkeypatch.setattr(agents.ppo, "build_model", interrupted)
     with pytest.raises(KeyboardInterrupt):
         quiet_train(config, run_dir=tmp_path / "run")
     monkeypatch.undo()

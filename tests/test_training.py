@@ -214,7 +214,7 @@ def test_smoke_full_mode_trains_and_compares(tmp_path):
 
 
 def test_untrained_policies_start_at_the_controller_or_at_hover():
-    from agents.ppo import build_ppo, hover_action, make_env, make_training_env
+    from agents.ppo import build_model, hover_action, make_env, make_training_env
 
     for mode, bias in (("residual", "zero"), ("full", "hover")):
         raw = yaml.safe_load((CONFIG_DIR / "ppo_residual_hover.yaml").read_text())
@@ -225,7 +225,7 @@ def test_untrained_policies_start_at_the_controller_or_at_hover():
         config = validate_config(raw)
         venv = make_training_env(config, seed=0)
         probe = make_env("ODQuad-Hover-v0", mode, {"episode_duration": 1.0})
-        model = build_ppo(config, venv, seed=0, hover=hover_action(probe))
+        model = build_model(config, venv, seed=0, hover=hover_action(probe))
         observations = np.stack([venv.reset()[0] for _ in range(4)])
         action, _ = model.predict(observations, deterministic=True)
         target = np.zeros(6) if mode == "residual" else hover_action(probe)
@@ -233,6 +233,48 @@ def test_untrained_policies_start_at_the_controller_or_at_hover():
         assert np.exp(model.policy.log_std.detach().numpy()) == pytest.approx(np.exp(-1.0))
         venv.close()
         probe.close()
+
+
+SAC = {"algorithm": "sac", "sac": {"buffer_size": 4096, "learning_starts": 0, "tau": 0.005, "train_freq": 1,
+                                   "gradient_steps": 2, "ent_coef": "auto_0.01", "target_entropy": "auto"}}
+
+
+def test_sac_trains_resumes_with_its_counters_and_loads_as_a_policy(tmp_path):
+    from agents import load_policy
+
+    config = write_config(tmp_path, total_timesteps=256, checkpoint_freq=0, **SAC,
+                          eval={"freq": 128, "episodes": 1, "deterministic": True, "seed": 0})
+    first = quiet_train(config, run_dir=tmp_path / "sac", compare=False)
+    saved = torch.load(first.run_dir / rf.POLICY_FILE, weights_only=True)
+    assert saved["n_updates"] == 2 * 256 // SMALL["n_envs"]  # gradient_steps per step of the envs
+    assert set(saved["optimizers"]) == {"critic", "ent_coef"} and saved["log_ent_coef"].shape == (1,)
+    second = quiet_train(resume=first.run_dir, overrides={"total_timesteps": 512}, compare=False)
+    assert second.num_timesteps == 512
+    assert torch.load(first.run_dir / rf.POLICY_FILE, weights_only=True)["n_updates"] == 2 * 512 // SMALL["n_envs"]
+    assert "replay buffer is not saved" in manifest(first.run_dir)["sessions"][1]["notes"][-1]
+    assert [p.name for p in (first.run_dir / rf.TENSORBOARD_DIR).iterdir()] == ["SAC_1"]
+    policy = load_policy(first.run_dir)
+    env = policy.make_env()
+    observation, _ = env.reset(seed=1000)
+    action = policy(observation)
+    assert action.shape == (6,) and np.all(np.abs(action) <= 1.0)
+    # a crafted optimizer state in the safe file is refused with one line
+    saved["optimizers"]["critic"] = {"state": {0: {"exp_avg": torch.tensor([float("nan")])}}, "param_groups": []}
+    torch.save(saved, first.run_dir / rf.BEST_POLICY_FILE)
+    with pytest.raises(RunFolderError, match="optimizer's state is corrupt"):
+        rf.read_policy_state(first.run_dir / rf.BEST_POLICY_FILE, "run")
+
+
+@pytest.mark.parametrize(("changes", "message"), [
+    ({"algorithm": "sac"}, "give the sac section exactly when algorithm is sac"),
+    ({"sac": SAC["sac"]}, "give the sac section exactly when algorithm is sac"),
+    ({**SAC, "sac": {**SAC["sac"], "ent_coef": "auto_x"}}, "sac.ent_coef"),
+    ({**SAC, "sac": {**SAC["sac"], "buffer_size": 10**9}}, "sac.buffer_size"),
+    ({**SAC, "sac": {**SAC["sac"], "gamma": 0.9}}, "sac.gamma: unknown key"),
+])
+def test_bad_sac_configs_are_refused_naming_the_key(tmp_path, changes, message):
+    with pytest.raises(ValueError, match=message):
+        load_config(write_config(tmp_path, **changes))
 
 
 # ------------------------------------------------------------------ resume
