@@ -156,8 +156,11 @@ ACTION_MODES: dict[str, ActionModeFactory] = {
 
 def make_action_mode(name: Any, config: dict[str, Any], lower: np.ndarray, upper: np.ndarray, num_worlds: int = 1):
     """The action mode ``name`` of ``num_worlds`` worlds (ValueError naming ``action_mode`` if unknown)."""
-    try:
-        factory = ACTION_MODES[name]
-    except (KeyError, TypeError):
-        raise ValueError(f"action_mode: {name!r} is not one of {sorted(ACTION_MODES)}") from None
-    return factory(config, lower, upper, num_worlds)
+    return ACTION_MODES[check_action_mode(name)](config, lower, upper, num_worlds)
+
+
+def check_action_mode(name: Any) -> str:
+    """``name`` if it names an action mode, else a ValueError naming ``action_mode``."""
+    if not isinstance(name, str) or name not in ACTION_MODES:
+        raise ValueError(f"action_mode: {name!r} is not one of {sorted(ACTION_MODES)}")
+    return name

@@ -33,7 +33,7 @@ import numpy as np
 
 from odquad_gym import POLICY_RATE_HZ, check_mode_of_id, check_task_of_id
 from odquad_gym.envs import step_kernel
-from odquad_gym.envs.action_modes import make_action_mode
+from odquad_gym.envs.action_modes import check_action_mode, make_action_mode
 from odquad_gym.envs.env_config import CONTROL_RATE_HZ, load_env_config
 from odquad_gym.envs.observation import default_layout
 from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
@@ -113,8 +113,8 @@ class World:
                              f"got {self.plant.timestep} s")
         lower, upper = self.loop.actuator_lower, self.loop.actuator_upper
         # None: the action mode's default; the resolved rate is what the config records
-        self.config["policy_rate_hz"] = self.config["policy_rate_hz"] or POLICY_RATE_HZ.get(action_mode)
-        self.action_mode = make_action_mode(action_mode, self.config, lower, upper)  # a bad name: ValueError
+        self.config["policy_rate_hz"] = self.config["policy_rate_hz"] or POLICY_RATE_HZ[check_action_mode(action_mode)]
+        self.action_mode = None  # the core's one action mode of every world (ODQuadCore sets it)
         self.layout = default_layout(self.params, self.config["observation_clip"])
         self.step_constants = step_kernel.step_constants(self.config, self.params, self.layout, lower, upper)
         self.policy_rate_hz = self.config["policy_rate_hz"]
