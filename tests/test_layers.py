@@ -22,6 +22,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 LAYERS = (
     ("odquad_gym", "odquad_gym.params", "odquad_gym.rotations", "odquad_gym.config", "odquad_gym.cli",
@@ -166,16 +168,17 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
     return None
 
 
-def test_agents_has_no_import_cycle():
-    cycle = find_cycle(import_graph("agents"))
-    assert cycle is None, "import cycle among agents' modules: " + " -> ".join(cycle)
+@pytest.mark.parametrize("package", ["agents", "odquad_gym"])
+def test_no_import_cycle_within_a_package(package):
+    cycle = find_cycle(import_graph(package))
+    assert cycle is None, f"import cycle among {package}'s modules: " + " -> ".join(cycle)
 
 
 def test_the_cycle_finder_sees_a_cycle_and_relative_imports(tmp_path):
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b"}, "b": set(), "c": {"a", "b"}}) is None
     module = tmp_path / "probe.py"
-    module.write_text("from . import ppo\nfrom .config import load_config\ndef later():\n    from .ppo import build_ppo\n")
+    module.write_text("from . import ppo\nfrom .config import load_config\ndef later():\n    from .ppo import build_model\n")
     known = {"agents.ppo", "agents.config"}
     assert imported_modules(module, known, importer="agents.probe") == known
 
