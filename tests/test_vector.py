@@ -11,12 +11,11 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import odquad_gym  # noqa: F401
-from odquad_gym.envs.observation import observation_values
-from odquad_gym.envs.reward import RewardFunction, TrueErrors, termination_reason
 from odquad_gym.envs.step_kernel import HELD
 from odquad_gym.rotations import wrap_angle
 from odquad_gym.trajectories import evaluate
 from odquad_gym.vector import ODQuadVectorEnv
+from tests.readable_step import RewardFunction, TrueErrors, observation_values, termination_reason
 
 TOLERANCE = 1e-12
 N = 3
@@ -127,7 +126,7 @@ def test_the_observation_history_stacks_the_last_steps_newest_first():
 
 
 def test_the_step_kernel_is_the_readable_observation_reward_and_termination():
-    """Paired definitions: step_kernel (compiled, batched) against observation.py / reward.py."""
+    """The step kernel (compiled, batched, the one definition) against the readable oracle of its spec."""
     # every reward weight non-zero, so that each term is compared with a value
     env = gym.make("ODQuad-Track-v0", sensor_noise_scale_range=[1.0, 3.0], reward_action_size_weight=0.2,
                    reward_termination_penalty=1.0)

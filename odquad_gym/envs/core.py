@@ -406,7 +406,7 @@ class ODQuadCore:
             width = self.layout.size
             self.observations[rows, width:] = self.observations[rows, :-width]
             self.observations[rows, :width] = self.frames[rows]
-        terminated = active & (codes != step_kernel.REASON_NONE)
+        terminated = active & (codes != step_kernel.CODE.NONE)
         self.episode_steps += active
         truncated = active & ~terminated & (self.episode_steps >= self.max_episode_steps)
         return CoreStep(self.observations, rewards, terminated, truncated, self.infos(rows, errors, terms, codes))

@@ -12,6 +12,8 @@ a numerical blow-up, which also ends the episode) are replaced by 0 / +-clip fir
 ``ObservationLayout.slices[name]`` gives each block's index range and
 ``ObservationLayout.split(obs)`` the blocks of a vector; :func:`default_layout` is the
 layout of every ODQuad env (v0), tabulated in :class:`~odquad_gym.envs.odquad_env.ODQuadEnv`.
+Each block's definition is its row of :data:`V0_BLOCKS`; the compiled step kernel
+(:mod:`odquad_gym.envs.step_kernel`) computes them, the one definition of the observation.
 """
 
 from __future__ import annotations
@@ -21,8 +23,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from odquad_gym.params import ODQuadParams
-from odquad_gym.rotations import rpy_to_matrix, wrap_angle
-from odquad_gym.trajectories import Reference
 
 
 @dataclass(frozen=True)
@@ -104,33 +104,3 @@ def default_layout(params: ODQuadParams, clip: float = 10.0) -> ObservationLayou
     blocks = [ObservationBlock(name, size, params.joint_limit if scale == JOINT_LIMIT else scale, unit, meaning)
               for name, size, scale, unit, meaning in V0_BLOCKS]
     return ObservationLayout(blocks, clip)
-
-
-def observation_values(
-    measurement,
-    reference: Reference,
-    reference_ahead: Reference,
-    joint_reference: np.ndarray,
-    wrench_estimate: np.ndarray,
-    baseline_normalized: np.ndarray,
-    previous_action: np.ndarray,
-) -> dict[str, np.ndarray]:
-    """Raw (SI) blocks of :func:`default_layout` from measured quantities."""
-    q, qd = measurement.q, measurement.qd
-    to_platform = rpy_to_matrix(q[3:6]).T
-    return {
-        "pos_error": to_platform @ (reference.position - q[0:3]),
-        "vel_error": to_platform @ (reference.velocity - qd[0:3]),
-        "att_error": wrap_angle(reference.attitude - q[3:6]),
-        "rate_error": reference.attitude_rate - qd[3:6],
-        "roll_pitch": q[3:5],
-        "joint_angles": q[6:8],
-        "joint_rates": qd[6:8],
-        "joint_reference": joint_reference,
-        "lookahead_pos": to_platform @ (reference_ahead.position - reference.position),
-        "lookahead_att": wrap_angle(reference_ahead.attitude - reference.attitude),
-        "wrench_force": to_platform @ wrench_estimate[0:3],
-        "wrench_moment": to_platform @ wrench_estimate[3:6],
-        "baseline_command": baseline_normalized,
-        "previous_action": previous_action,
-    }

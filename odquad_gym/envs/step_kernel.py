@@ -1,10 +1,9 @@
 """The end of a policy step, compiled and batched: observation, reward terms, true errors, termination.
 
-One call of :func:`finish_steps` does, for N envs at once, what ``observation.py`` and
-``reward.py`` define in readable Python (:func:`~odquad_gym.envs.observation.observation_values`,
-:class:`~odquad_gym.envs.reward.RewardFunction`, :func:`~odquad_gym.envs.reward.termination_reason`);
-``tests/test_vector.py`` holds the two equal. The single env calls it with N = 1, the
-vector env (:mod:`odquad_gym.vector`) with all its envs, so both are one definition.
+One call of :func:`finish_steps` does, for N envs at once, what the docstrings of
+``observation.py`` and ``reward.py`` specify: it is the one definition of each policy-rate
+quantity. The single env calls it with N = 1, the vector env (:mod:`odquad_gym.vector`) with
+all its envs; ``tests/test_vector.py`` holds it equal to a readable oracle that lives in the tests.
 
 Each env keeps, between steps, the values its observation and info hold (the last
 period's baseline and applied command, the observer's mean estimate, the saturation
@@ -62,7 +61,8 @@ T = Layout("reward terms", [Field(name.upper()) for name in REWARD_TERMS]).at
 ERRORS = Layout("errors", [Field("POSITION", 3), Field("ATTITUDE", 3), Field("JOINT", 2), Field("HEIGHT"),
                            Field("FINITE")])
 E = ERRORS.at
-REASON_NONE = 0  # TERMINATION_REASONS[code - 1] otherwise
+# termination codes: 0 none, else 1 + the reason's index in TERMINATION_REASONS (the kernel names them)
+CODE = Layout("termination codes", [Field("NONE"), *(Field(reason.upper()) for reason in TERMINATION_REASONS)]).at
 
 
 def step_constants(config: dict, params: ODQuadParams, layout, lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
@@ -105,7 +105,7 @@ def _to_platform(r0, v0, v1, v2, out, at):
 @njit(cache=True, fastmath=False)
 def true_errors(qpos, qvel, held, reference, errors):
     """The :data:`ERRORS` row of the true state (MuJoCo's qpos, qvel) against the reference row and the
-    held joint reference (reward.TrueErrors); returns whether the state is finite."""
+    held joint reference; returns whether the state is finite."""
     rpy = true_attitude(qpos)
     finite = True
     for i in range(qpos.shape[0]):
@@ -138,7 +138,7 @@ def _finish_one(qpos, qvel, state, held, steps, failed, reference, ahead, action
     for i in range(2):
         held[H.JOINT_REFERENCE + i] = state[S.JOINT_REFERENCE + i]
 
-    # --- true errors (reward.TrueErrors), from MuJoCo's state
+    # --- true errors, from MuJoCo's state
     finite = true_errors(qpos, qvel, held, reference, errors)
     height = errors[E.HEIGHT]
     position = _norm3(errors[E.POSITION], errors[E.POSITION + 1], errors[E.POSITION + 2])
@@ -146,23 +146,23 @@ def _finish_one(qpos, qvel, state, held, steps, failed, reference, ahead, action
     joint = sqrt(errors[E.JOINT] ** 2 + errors[E.JOINT + 1] ** 2)
     joint = joint if isfinite(joint) else np.inf
 
-    # --- termination, first match (reward.TERMINATION_CHECKS, after the plant's own warning)
+    # --- termination, the first that holds in TERMINATION_REASONS' order (reward.py)
     if failed:
-        code = 1
+        code = CODE.PLANT_INSTABILITY
     elif not finite:
-        code = 2
+        code = CODE.NON_FINITE_STATE
     elif height < k[C.MIN_HEIGHT]:
-        code = 3
+        code = CODE.CRASH
     elif collision and k[C.TERMINATE_ON_COLLISION] != 0.0:
-        code = 4
+        code = CODE.COLLISION
     elif position > k[C.MAX_POSITION_ERROR]:
-        code = 5
+        code = CODE.POSITION_ERROR
     elif attitude > k[C.MAX_ATTITUDE_ERROR]:
-        code = 6
+        code = CODE.ATTITUDE_ERROR
     else:
-        code = REASON_NONE
+        code = CODE.NONE
 
-    # --- reward terms (reward.RewardFunction.terms), in REWARD_TERMS order
+    # --- reward terms (reward.py's formulas), in REWARD_TERMS order
     effort = 0.0
     rate = 0.0
     size = 0.0
@@ -183,11 +183,11 @@ def _finish_one(qpos, qvel, state, held, steps, failed, reference, ahead, action
     terms[T.ACTION_RATE] = -k[C.RATE_WEIGHT] * rate
     terms[T.ACTION_SIZE] = -k[C.SIZE_WEIGHT] * (size / 6.0)
     terms[T.ALIVE] = k[C.ALIVE_BONUS]
-    terms[T.TERMINATION] = -k[C.TERMINATION_PENALTY] if code != REASON_NONE else 0.0
+    terms[T.TERMINATION] = -k[C.TERMINATION_PENALTY] if code != CODE.NONE else 0.0
     for i in range(6):
         held[H.PREVIOUS_ACTION + i] = action[i]
 
-    # --- observation (observation.observation_values, then ObservationLayout.pack)
+    # --- observation (observation.py's blocks, each / scale, clipped)
     write_observation(state, held, reference, ahead, k, raw, observation)
     return code
 
@@ -253,5 +253,3 @@ def finish_steps(qpos, qvel, state, held, steps, failed, ran, references, ahead,
             reward += terms[e, i]
         rewards[e] = reward
 
-
-assert TERMINATION_REASONS[:2] == ("plant_instability", "non_finite_state")
