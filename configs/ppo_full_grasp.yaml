@@ -57,4 +57,6 @@ policy_kwargs:
 policy_init:                     # final action layer, set after SB3 built the policy
   action_net_gain: 0.01          # SB3's own gain: the untrained mean action stays near the bias
   action_net_bias: hover         # start at the hover command (4 x 5.40 N, 0 N m); zero | hover | 6 numbers
+algorithm: ppo                   # ppo | sac (then a sac section; docs/training.md)
+sac: null
 behaviour_cloning: null          # agents/cloning.py: DAgger of the analytic controller before PPO (full mode only)

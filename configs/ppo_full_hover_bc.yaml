@@ -59,6 +59,8 @@ policy_kwargs:
 policy_init:                     # final action layer, set after SB3 built the policy
   action_net_gain: 0.01          # SB3's own gain: the untrained mean action stays near the bias
   action_net_bias: hover         # start at the hover command (4 x 5.40 N, 0 N m); zero | hover | 6 numbers
+algorithm: ppo                   # ppo | sac (then a sac section; docs/training.md)
+sac: null
 behaviour_cloning:               # agents/cloning.py; null = off (PPO from scratch)
   rounds: 3                      # round 1 flies the controller, rounds 2.. the policy (DAgger)
   steps_per_round: 80000         # env steps per round over the n_envs envs: one 10 s episode each

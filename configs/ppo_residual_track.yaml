@@ -58,4 +58,6 @@ policy_kwargs:
 policy_init:                     # final action layer, set after SB3 built the policy
   action_net_gain: 0.001         # orthogonal weights x 0.001: untrained mean action ~1e-3 (~1 mN), i.e. the controller
   action_net_bias: zero          # zero | hover (full mode: the hover thrust) | 6 numbers in [-1, 1]
+algorithm: ppo                   # ppo | sac (then a sac section; docs/training.md)
+sac: null
 behaviour_cloning: null          # agents/cloning.py: DAgger of the analytic controller before PPO (full mode only)

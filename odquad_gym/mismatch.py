@@ -81,11 +81,12 @@ class MismatchRanges:
     def from_dict(cls, key: str, value: Any) -> MismatchRanges:
         if not isinstance(value, Mapping):
             raise ValueError(f"{key}: expected a mapping with keys {list(KEYS)}, got {quote(value)}")
-        check_keys(value, KEYS, key, required=KEYS)
+        # probability may be left out of a block built in code (the env files give every key): 1, always drawn
+        check_keys(value, KEYS, key, required=tuple(name for name in KEYS if name != "probability"))
         ranges = {name: validate(f"{key}.{name}", value[name]) for name, validate in RANGES.items()}
         return cls(
             enabled=as_bool(f"{key}.enabled", value["enabled"]),
-            probability=number(0.0, 1.0)(f"{key}.probability", value["probability"]),
+            probability=number(0.0, 1.0)(f"{key}.probability", value.get("probability", 1.0)),
             com_offset_max=number(0.0, 0.05)(f"{key}.com_offset_max", value["com_offset_max"]),
             ranges=ranges,
         )
