@@ -96,8 +96,8 @@ class ODQuadEnv(gym.Env):
     are desired minus measured; "platform frame" is R0^T of the measured attitude.
     ``env.unwrapped.layout.slices[name]`` gives each range. With ``observation_history`` k > 1
     (default 1) the observation is the last k of these, newest first (``Box(-10, 10, (44 k,))``;
-    at reset the first one fills all k): the plant's per-episode gains and lags show in how it
-    answers the commands over a few steps, which one observation does not hold.
+    at reset the first one fills all k), for policies that identify an episode's plant from how it
+    answers the commands (docs/results.md: at 1M steps, k = 4 made the mismatch residual worse).
 
     =====  ================  =====  =========  ==================================================
     index  name              size   scale      meaning
