@@ -25,8 +25,8 @@ import time
 from math import cos, sin
 
 import numpy as np
-from numba import njit
 
+from odquad_gym.jit import kernel
 from odquad_gym.layout import Field, Layout
 from odquad_gym.params import ODQuadParams
 
@@ -96,7 +96,7 @@ def make_work() -> np.ndarray:
 
 
 # ------------------------------------------------------------------ kinematics
-@njit(cache=True, fastmath=False)
+@kernel
 def platform_rotation(q):
     """R0 = Rz(psi) Ry(theta) Rx(phi) row-major, and the world theta axis Rz(psi) e_y."""
     cf, sf = cos(q[3]), sin(q[3])
@@ -110,7 +110,7 @@ def platform_rotation(q):
     return r0, (-sp, cp, 0.0)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def joint_rotations(r0, alpha, beta):
     """R1 = R0 Rx(alpha), R2 = R1 Ry(beta), row-major.
 
@@ -132,7 +132,7 @@ def joint_rotations(r0, alpha, beta):
     return r1, r2
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def q_rotations(q):
     """(R0, the world theta axis, R1, R2) of q: :func:`platform_rotation` and :func:`joint_rotations`,
     the rotations every kernel of one q shares (computed once per control step)."""
@@ -141,19 +141,19 @@ def q_rotations(q):
     return r0, pitch_axis, r1, r2
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _dot_rows(a, i, b, j):
     """a[i, :3] . b[j, :3] without a temporary."""
     return a[i, 0] * b[j, 0] + a[i, 1] * b[j, 1] + a[i, 2] * b[j, 2]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _dot_row(x0, x1, x2, b, j):
     """(x0, x1, x2) . b[j, :3] without a temporary."""
     return x0 * b[j, 0] + x1 * b[j, 1] + x2 * b[j, 2]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _views(work):
     return (
         work[_W_ROT:_W_AXES],
@@ -167,13 +167,13 @@ def _views(work):
     )
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _kinematics(q, params, rot, axes, h, theta, theta_axes):
     """Rotations, world axes, composite first moments and inertias, Theta_b a_j."""
     _kinematics_of(*q_rotations(q), params, rot, axes, h, theta, theta_axes)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _kinematics_of(r0, pitch_axis, r1, r2, params, rot, axes, h, theta, theta_axes):
     """:func:`_kinematics` from the rotations (:func:`platform_rotation`, :func:`joint_rotations` of q)."""
     for i in range(3):
@@ -228,7 +228,7 @@ def _kinematics_of(r0, pitch_axis, r1, r2, params, rot, axes, h, theta, theta_ax
 
 
 # -------------------------------------------------------------------- assembly
-@njit(cache=True, fastmath=False)
+@kernel
 def _assemble_mass(params, axes, h, theta_axes, out):
     total_mass = params[P_MASS] + params[P_MASS + 1] + params[P_MASS + 2]
     for i in range(3):
@@ -255,7 +255,7 @@ def _assemble_mass(params, axes, h, theta_axes, out):
             out[FIRST_ROT + s, FIRST_ROT + r] = value
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _assemble_gravity(params, axes, h, out):
     g0 = params[P_GRAVITY]
     out[0] = 0.0
@@ -266,7 +266,7 @@ def _assemble_gravity(params, axes, h, out):
         out[FIRST_ROT + r] = g0 * (axes[r, 0] * h[b, 1] - axes[r, 1] * h[b, 0])
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _mass_derivatives(axes, h, theta_axes, dm):
     """dm[k] = dM/dq_(3+k); the derivatives along the positions are zero and not stored."""
     for k in range(N_ROT):
@@ -327,7 +327,7 @@ def _mass_derivatives(axes, h, theta_axes, dm):
                 dm[N_COORDS * k + FIRST_ROT + s, FIRST_ROT + r] = value
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _assemble_coriolis(qd, dm, dm_qd, out):
     """C = 1/2 (M_dot + A - A^T), A[:, j] = (dM/dq_j) qd, as in the reference."""
     for k in range(N_ROT):
@@ -349,7 +349,7 @@ def _assemble_coriolis(qd, dm, dm_qd, out):
 
 
 # -------------------------------------------------------------- public kernels
-@njit(cache=True, fastmath=False)
+@kernel
 def mass_matrix_into(q, params, work, out):
     """M(q) into out (8, 8)."""
     rot, axes, h, theta, theta_axes, _, _, _ = _views(work)
@@ -357,13 +357,13 @@ def mass_matrix_into(q, params, work, out):
     _assemble_mass(params, axes, h, theta_axes, out)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def mass_gravity_into(q, params, work, mass_out, gravity_out):
     """M(q) and g(q) over one pass of the kinematics (what the controller and observer need each step)."""
     mass_gravity_of(*q_rotations(q), params, work, mass_out, gravity_out)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def mass_gravity_of(r0, pitch_axis, r1, r2, params, work, mass_out, gravity_out):
     """:func:`mass_gravity_into` from q's rotations, for a caller that has them already (the control step)."""
     rot, axes, h, theta, theta_axes, _, _, _ = _views(work)
@@ -372,7 +372,7 @@ def mass_gravity_of(r0, pitch_axis, r1, r2, params, work, mass_out, gravity_out)
     _assemble_gravity(params, axes, h, gravity_out)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def coriolis_matrix_into(q, qd, params, work, out):
     """Christoffel C(q, qd) into out (8, 8)."""
     rot, axes, h, theta, theta_axes, dm, dm_qd, _ = _views(work)
@@ -381,7 +381,7 @@ def coriolis_matrix_into(q, qd, params, work, out):
     _assemble_coriolis(qd, dm, dm_qd, out)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def gravity_vector_into(q, params, work, out):
     """g(q) into out (8,)."""
     rot, axes, h, theta, theta_axes, _, _, _ = _views(work)
@@ -389,7 +389,7 @@ def gravity_vector_into(q, params, work, out):
     _assemble_gravity(params, axes, h, out)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def bias_forces_into(q, qd, params, work, out):
     """C(q, qd) qd + g(q) into out (8,)."""
     rot, axes, h, theta, theta_axes, dm, dm_qd, coriolis = _views(work)
@@ -404,7 +404,7 @@ def bias_forces_into(q, qd, params, work, out):
         out[i] += acc
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def dynamics_terms_into(q, qd, params, work, mass_out, coriolis_out, gravity_out):
     """M, C and g in one pass over the shared kinematics."""
     rot, axes, h, theta, theta_axes, dm, dm_qd, _ = _views(work)
@@ -415,7 +415,7 @@ def dynamics_terms_into(q, qd, params, work, mass_out, coriolis_out, gravity_out
     _assemble_coriolis(qd, dm, dm_qd, coriolis_out)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def contact_jacobian_into(q, params, out):
     """J_C (6, 8) into out: [contact point velocity; platform angular velocity]."""
     r0, pitch_axis = platform_rotation(q)
@@ -442,7 +442,7 @@ def contact_jacobian_into(q, params, out):
         out[5, col] = t2
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def rotations_into(q, out):
     """R0, R1, R2 into out (3, 3, 3)."""
     r0, _, r1, r2 = q_rotations(q)
@@ -453,7 +453,7 @@ def rotations_into(q, out):
             out[2, i, j] = r2[3 * i + j]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def rotational_axes_into(q, out):
     """World axes a_k (8, 3) into out; rows 0-2 (positions) are zero, as in the reference."""
     r0, pitch_axis, r1, _ = q_rotations(q)
@@ -468,13 +468,13 @@ def rotational_axes_into(q, out):
     out[5, 2] = 1.0
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def generalized_force_into(q, thrusts, joint_torques, params, out):
     """eta (8,) of rotor thrusts sigma (4,) and servo torques tau_c (2,) into out."""
     generalized_force_of(*q_rotations(q), thrusts, joint_torques, params, out)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def generalized_force_of(r0, pitch_axis, r1, r2, thrusts, joint_torques, params, out):
     """:func:`generalized_force_into` from q's rotations."""
     arm, drag = params[P_ARM], params[P_DRAG]

@@ -10,13 +10,12 @@ from __future__ import annotations
 
 from math import cos
 
-from numba import njit
-
 from odquad_gym.control.loop_layout import K, S, delay_line, filtered_difference, true_attitude
+from odquad_gym.jit import kernel
 from odquad_gym.model_kernel import platform_rotation
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def measure(qpos, qvel, noise, constants, state):
     """SensorModel.measure on MuJoCo's vehicle qpos/qvel, with one row of standard normals."""
     true_rpy = true_attitude(qpos)

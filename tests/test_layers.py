@@ -3,7 +3,8 @@
 The layers, bottom up (docs/concepts.md, "data flows one way"):
 
 1. ``params``, ``rotations``, ``config`` (validators), ``cli`` (argument types on them), ``outputs``, ``layout``
-   (the field lists of the compiled arrays), and the package's ``__init__`` (registration)
+   (the field lists of the compiled arrays), ``jit`` (the kernels' compile options), and the package's
+   ``__init__`` (registration)
 2. ``model`` and its compiled twin ``model_kernel``
 3. ``plant``, ``control`` (with the controller's and observer's compiled twins), ``sensors`` and ``sensors_kernel``,
    ``trajectories``, ``faults``, ``mismatch``
@@ -27,7 +28,7 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 LAYERS = (
     ("odquad_gym", "odquad_gym.params", "odquad_gym.rotations", "odquad_gym.config", "odquad_gym.cli",
-     "odquad_gym.outputs", "odquad_gym.layout"),
+     "odquad_gym.outputs", "odquad_gym.layout", "odquad_gym.jit"),
     ("odquad_gym.model", "odquad_gym.model_kernel"),
     ("odquad_gym.plant", "odquad_gym.control", "odquad_gym.sensors", "odquad_gym.sensors_kernel",
      "odquad_gym.trajectories", "odquad_gym.faults", "odquad_gym.mismatch"),

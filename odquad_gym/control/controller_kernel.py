@@ -20,8 +20,6 @@ from __future__ import annotations
 
 from math import asin, atan2, cos, sqrt
 
-from numba import njit
-
 from odquad_gym.control.loop_layout import (
     B_CORIOLIS,
     B_GRAVITY,
@@ -38,6 +36,7 @@ from odquad_gym.control.loop_layout import (
     wrap,
 )
 from odquad_gym.control.observer_kernel import observer_update
+from odquad_gym.jit import kernel
 from odquad_gym.model_kernel import (
     coriolis_matrix_into,
     generalized_force_of,
@@ -46,7 +45,7 @@ from odquad_gym.model_kernel import (
 )
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def pid_term(i, gamma, error, error_rate, constants, state):
     """gamma + K.D e' + K.P e + K.I int(e) of coordinate i."""
     return (
@@ -57,7 +56,7 @@ def pid_term(i, gamma, error, error_rate, constants, state):
     )
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def prioritized_thrusts_into(inverse, wrench_rotor, max_thrust, thrusts, scratch4):
     """odquad_gym.control.controller.prioritized_thrusts: roll/pitch, then the collective
     thrust (only lowered), then the drag moment; writes thrusts (4), ``scratch4`` (2, 4) is scratch."""
@@ -95,7 +94,7 @@ def prioritized_thrusts_into(inverse, wrench_rotor, max_thrust, thrusts, scratch
         thrusts[i] += step * inverse[4 * i + 3] * wrench_rotor[3]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def control(reference, policy_input, mode, buffers, ctrl):
     """One control step at the current measurement: controller, saturation, observer; writes ctrl.
 

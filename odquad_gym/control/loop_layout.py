@@ -16,8 +16,7 @@ from __future__ import annotations
 from math import asin, atan2, pi, sqrt
 from typing import Any, NamedTuple
 
-from numba import njit
-
+from odquad_gym.jit import kernel
 from odquad_gym.layout import Field, Layout
 from odquad_gym.model_kernel import N_COORDS
 from odquad_gym.sensors import MAX_POSE_LATENCY
@@ -176,17 +175,17 @@ STATUS_GRASP = 2
 
 # the compiled twin of odquad_gym.rotations.wrap_angle, which njit code cannot call; tests/test_fast_loop.py
 # holds the two equal
-@njit(cache=True, fastmath=False)
+@kernel
 def wrap(angle):
     return (angle + pi) % (2.0 * pi) - pi
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def clip(value, low, high):
     return min(max(value, low), high)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def delay_line(state, start, counter, width, delay, values):
     """Write ``values`` (``width`` of them) into the ring at ``state[start:]`` whose write count
     is ``state[counter]``; returns the offset of the entry min(delay, samples so far) samples ago."""
@@ -198,7 +197,7 @@ def delay_line(state, start, counter, width, delay, values):
     return start + width * ((write - min(delay, count)) % HISTORY_SAMPLES)
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def filtered_difference(state, sample, previous, rate, output, size, blend, period):
     """sensors.filtered_difference on ``size`` state entries from offset ``sample``: the rates at
     ``rate`` advance (from the second sample on, ``S.HAVE_PREVIOUS``), ``previous`` keeps the
@@ -211,7 +210,7 @@ def filtered_difference(state, sample, previous, rate, output, size, blend, peri
         state[output + i] = state[rate + i]
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def true_attitude(qpos):
     """True RPY from the free joint's quaternion, as quat_to_rpy (normalized first)."""
     w, x, y, z = qpos[3], qpos[4], qpos[5], qpos[6]

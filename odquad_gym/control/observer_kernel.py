@@ -10,13 +10,12 @@ from __future__ import annotations
 
 from math import cos
 
-from numba import njit
-
 from odquad_gym.control.loop_layout import B_CORIOLIS, B_VECTOR, K, S, delay_line
+from odquad_gym.jit import kernel
 from odquad_gym.model_kernel import P_CONTACT
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def contact_wrench(q, r0, pitch_axis, params, state):
     """h_C = pinv(J_C^T) r and J_C^T h_C (MomentumObserver.update's least squares, the pseudo-inverse of paper eq. (52)),
     from the residual r in the state, in closed form.
@@ -47,7 +46,7 @@ def contact_wrench(q, r0, pitch_axis, params, state):
     state[S.GENERALIZED + 7] = 0.0
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def observer_update(q, qd, eta, mass, gravity, r0, pitch_axis, params, constants, state, scratch):
     """MomentumObserver.update with eta applied during [k, k+1)."""
     dt = constants[K.DT]

@@ -420,12 +420,12 @@ class ODQuadCore:
         ahead = np.zeros((n, kernels.REFERENCE_WIDTH))
         starts, found = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
         # the loop's cursor points at the next period's first row
-        if kernels.table_rows(rows, batch.time, 0, 1, 0, batch.reference_position, batch.reference_times, starts,
+        if kernels.table_rows(rows, batch.state, 0, 1, 0, batch.reference_position, batch.reference_times, starts,
                               found, batch.reference_table, references, True):
             for e in rows[~found[rows]]:
                 references[e] = self.worlds[e].loop.reference_row()
         # the look-ahead's cursor is at the last period's end: the clock has moved one period on
-        if kernels.table_rows(rows, batch.time, self.control_steps_per_action, 1, 0, self.ahead_position,
+        if kernels.table_rows(rows, batch.state, self.control_steps_per_action, 1, 0, self.ahead_position,
                               self.ahead_times, starts, found, self.ahead_table, ahead, True):
             for e in rows[~found[rows]]:
                 world = self.worlds[e]

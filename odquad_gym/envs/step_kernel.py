@@ -16,11 +16,11 @@ from __future__ import annotations
 from math import exp, isfinite, isnan, sqrt
 
 import numpy as np
-from numba import njit
 
 from odquad_gym.control.loop_layout import R, S, true_attitude, wrap
 from odquad_gym.envs.observation import V0_BLOCKS, V0_SIZE
 from odquad_gym.envs.reward import REWARD_TERMS, TERMINATION_REASONS
+from odquad_gym.jit import kernel
 from odquad_gym.layout import Field, Layout
 from odquad_gym.model_kernel import platform_rotation
 from odquad_gym.params import ODQuadParams
@@ -88,13 +88,13 @@ def step_constants(config: dict, params: ODQuadParams, layout, lower: np.ndarray
     return k
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _norm3(a, b, c):
     value = sqrt(a * a + b * b + c * c)
     return value if isfinite(value) else np.inf
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _to_platform(r0, v0, v1, v2, out, at):
     """out[at:at+3] = R0^T v (R0 row-major)."""
     out[at] = r0[0] * v0 + r0[3] * v1 + r0[6] * v2
@@ -102,7 +102,7 @@ def _to_platform(r0, v0, v1, v2, out, at):
     out[at + 2] = r0[2] * v0 + r0[5] * v1 + r0[8] * v2
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def true_errors(qpos, qvel, held, reference, errors):
     """The :data:`ERRORS` row of the true state (MuJoCo's qpos, qvel) against the reference row and the
     held joint reference; returns whether the state is finite."""
@@ -122,7 +122,7 @@ def true_errors(qpos, qvel, held, reference, errors):
     return finite
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def _finish_one(qpos, qvel, state, held, steps, failed, reference, ahead, action, collision, k, raw, observation,
                 terms, errors):
     """One env of :func:`finish_steps`; returns the termination code."""
@@ -192,7 +192,7 @@ def _finish_one(qpos, qvel, state, held, steps, failed, reference, ahead, action
     return code
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def write_observation(state, held, reference, ahead, k, raw, observation):
     """The observation from the loop's measurement and the held values: raw SI blocks, scaled,
     non-finite values replaced (0 / +-clip), clipped, float32."""
@@ -233,7 +233,7 @@ def write_observation(state, held, reference, ahead, k, raw, observation):
 
 # one thread: about a microsecond per env, less than waking a thread pool costs (and a single
 # env, N = 1, must not leave pool threads spinning beside SB3's worker processes)
-@njit(cache=True, fastmath=False)
+@kernel
 def finish_steps(qpos, qvel, state, held, steps, failed, ran, references, ahead, actions, collision, constants,
                  observations, terms, errors, codes, rewards):
     """The end of one policy step of every env e with ``ran[e]`` (``qpos``/``qvel``: MuJoCo's, stacked): writes ``observations[e]``

@@ -8,7 +8,7 @@ arrays and points each loop's own arrays at its row, so everything a single loop
 :meth:`run` is then one call of :func:`loop_kernels.run_batch`, which runs every loop's
 sensors, observer, controller, allocation, saturation and MuJoCo's C ``mj_step`` on its
 own ``MjData``, the loops spread over the cores by Numba's threads (a batch of one loop
-runs in the calling thread: same results, no thread pool).
+runs in the calling thread, ``loop_kernels.run_world`` of its loop 0: same results, no thread pool).
 
 The loops' reference rows and sensor draws, made ahead in tables of a second of control
 steps, are stacked too: the compiled call reads each loop's rows where its cursor points,
@@ -21,6 +21,7 @@ to the single loops.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,8 +83,8 @@ class BatchedClosedLoop:
         self._mj_step = c_mj_step()
         self.compiled = self._mj_step is not None and all(row is not None for row in rows)
         self.pointers = np.stack(rows) if self.compiled else np.zeros((self.size, POINTERS.size), dtype=np.int64)
-        # the threads of one compiled call only pay from two loops on
-        self._kernel = kernels.run_batch if self.size > 1 else kernels.run_batch_serial
+        # the threads of one compiled call only pay from two loops on: a batch of one is run_world(0, ...)
+        self._kernel = kernels.run_batch if self.size > 1 else functools.partial(kernels.run_world, 0)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
@@ -160,7 +161,7 @@ class BatchedClosedLoop:
         reference_start = np.zeros(self.size, dtype=np.int64)
         noise_start = np.zeros(self.size, dtype=np.int64)
         found = np.zeros(self.size, dtype=bool)
-        if kernels.table_rows(rows, self.time, 0, n_steps, n_steps, self.reference_position, self.reference_times,
+        if kernels.table_rows(rows, self.state, 0, n_steps, n_steps, self.reference_position, self.reference_times,
                               reference_start, found, self.reference_table, _NO_ROWS, False):
             for e in rows[~found[rows]]:  # a new chunk, or the loop's clock moved otherwise
                 self.loops[e].reference_rows(n_steps)

@@ -3,7 +3,7 @@
 Built from the same parts as the reference (plant, controller, observer, sensor,
 trajectory, grasp rule), it reads their configuration once and then runs the
 control period in :mod:`odquad_gym.fast.loop_kernels`: one compiled call per period,
-the batch's own (``run_batch_serial`` over a batch of this one loop), which calls
+the batch's own (``run_world`` of this loop as a batch of one), which calls
 MuJoCo's C ``mj_step`` itself; where that function cannot be reached, Python calls
 ``mujoco.mj_step`` and the same kernels step by step. Per :meth:`run` it samples the
 reference and the sensor noise for the whole period at once (the generator yields
@@ -375,7 +375,7 @@ class FastClosedLoop:
 
     def _run_compiled(self, n_steps: int, noise: np.ndarray, references: np.ndarray, policy_input: np.ndarray,
                       mode: int) -> None:
-        """The period as a batch of this one loop (``loop_kernels.run_batch_serial``, the batch's own
+        """The period as a batch of this one loop (``loop_kernels.run_world`` of loop 0 of a batch of one, the batch's own
         compiled path), MuJoCo's C ``mj_step`` called from the kernel."""
         start, status, last = np.zeros((3, 1), dtype=np.int64)
         buffers = self.buffers
@@ -383,8 +383,8 @@ class FastClosedLoop:
             # views of this loop's arrays as a batch of one (again after a BatchedClosedLoop re-pointed them)
             self._one = tuple(buffer[None] for buffer in buffers)
         while True:
-            kernels.run_batch_serial(
-                self._c_step, self._pointers, start, n_steps, noise[None], _ZERO_START, references[None], _ZERO_START,
+            kernels.run_world(
+                0, self._c_step, self._pointers, start, n_steps, noise[None], _ZERO_START, references[None], _ZERO_START,
                 policy_input[None], _MODES[mode], *self._one, status, last,
             )  # fmt: skip
             self._react(int(status[0]), int(last[0]))

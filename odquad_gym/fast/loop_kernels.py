@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from math import sqrt
 
-from numba import njit, prange
+from numba import int64, njit, prange
 
 from odquad_gym.control.controller_kernel import control
 from odquad_gym.control.loop_layout import (  # noqa: F401 - re-exported: the loop's layout, one import for its users
@@ -58,10 +58,11 @@ from odquad_gym.control.loop_layout import (  # noqa: F401 - re-exported: the lo
     wrap,
 )
 from odquad_gym.fast.mujoco_c import P, physics_views
+from odquad_gym.jit import KERNEL_OPTIONS, kernel
 from odquad_gym.sensors_kernel import measure
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def post_step_control(physics, noise, reference, policy_input, mode, control_next, buffers):
     """After one mj_step: warning check, time, grasp rule, measurement, and (if
     ``control_next``) the next step's control. ``physics``: MuJoCo's (qpos, qvel, ctrl,
@@ -91,7 +92,7 @@ def post_step_control(physics, noise, reference, policy_input, mode, control_nex
     return status
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def run_steps(mj_step, model_address, data_address, start, n_steps, physics, noise, references, policy_input, mode,
               buffers):
     """Steps ``start`` .. ``n_steps - 1`` of a period, ``mj_step`` called from here (a ctypes
@@ -113,7 +114,7 @@ def run_steps(mj_step, model_address, data_address, start, n_steps, physics, noi
     return STATUS_OK, last
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def start_period(state):
     """Zero the sums of a period's summary (mean command, mean wrench estimate, saturation shares)."""
     for i in range(6):
@@ -122,7 +123,7 @@ def start_period(state):
         state[S.SATURATION_SUM + i] = 0.0
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def run_world(e, mj_step, pointers, start, n_steps, noise, noise_start, references, reference_start, policy_input,
               mode, params, constants, state, work, scratch, indices, status, last_step):
     """:func:`run_steps` of loop e of a batch (:func:`run_batch`), its arrays row e of the stacked buffers.
@@ -150,39 +151,32 @@ def run_world(e, mj_step, pointers, start, n_steps, noise, noise_start, referenc
     last_step[e] = k
 
 
-@njit(cache=True, fastmath=False, parallel=True, nogil=True)
+@njit(**KERNEL_OPTIONS, parallel=True, nogil=True)
 def run_batch(mj_step, pointers, start, n_steps, noise, noise_start, references, reference_start, policy_input, mode,
               params, constants, state, work, scratch, indices, status, last_step):
     """:func:`run_world` of N loops at once, spread over the cores (each loop's data is its own;
-    MuJoCo's C ``mj_step`` runs without the GIL)."""
+    MuJoCo's C ``mj_step`` runs without the GIL). A batch of one calls :func:`run_world` itself
+    (no thread pool)."""
     for e in prange(pointers.shape[0]):
-        run_world(e, mj_step, pointers, start, n_steps, noise, noise_start, references, reference_start, policy_input,
-                  mode, params, constants, state, work, scratch, indices, status, last_step)
+        # prange's index is unsigned: as int64, run_world is the one a batch of one compiled
+        run_world(int64(e), mj_step, pointers, start, n_steps, noise, noise_start, references, reference_start,
+                  policy_input, mode, params, constants, state, work, scratch, indices, status, last_step)
 
 
-@njit(cache=True, fastmath=False)
-def run_batch_serial(mj_step, pointers, start, n_steps, noise, noise_start, references, reference_start, policy_input,
-                     mode, params, constants, state, work, scratch, indices, status, last_step):
-    """:func:`run_batch` in this thread, one loop after another: a batch of one pays no thread pool."""
-    for e in range(pointers.shape[0]):
-        run_world(e, mj_step, pointers, start, n_steps, noise, noise_start, references, reference_start, policy_input,
-                  mode, params, constants, state, work, scratch, indices, status, last_step)
-
-
-@njit(cache=True, fastmath=False)
-def table_rows(rows, time, offset, span, advance, position, times, starts, found, table, out, gather):
+@kernel
+def table_rows(rows, state, offset, span, advance, position, times, starts, found, table, out, gather):
     """The rows a batch reads from its loops' reference tables (``ReferenceSampler``'s ``times`` and
     ``position`` = [cursor, rows held], stacked over N), without a Python call per loop.
 
     For each loop e of ``rows``: index = cursor + ``offset``; where the table holds ``span`` rows
-    from it and its time is the loop's ``time[e]`` (the sampler's own check), ``found[e]``,
+    from it and its time is the loop's clock ``state[e, S.TIME]`` (the sampler's own check), ``found[e]``,
     ``starts[e]`` = index, the cursor moves to index + ``advance`` and (``gather``) ``out[e]`` =
     the row; elsewhere ``found[e]`` is False and the caller asks the loop's sampler. Returns the
     number of loops not found."""
     missing = 0
     for e in rows:
         index = position[e, 0] + offset
-        found[e] = index + span <= position[e, 1] and times[e, index] == time[e]
+        found[e] = index + span <= position[e, 1] and times[e, index] == state[e, S.TIME]
         if not found[e]:
             missing += 1
             continue
@@ -194,7 +188,7 @@ def table_rows(rows, time, offset, span, advance, position, times, starts, found
     return missing
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def noise_rows(rows, n_steps, position, starts, found):
     """:func:`table_rows` for the sensor-draw tables (``position`` = [next row, rows drawn]):
     where loop e holds ``n_steps`` unused draws, ``found[e]``, ``starts[e]`` = the first, and
@@ -210,7 +204,7 @@ def noise_rows(rows, n_steps, position, starts, found):
     return missing
 
 
-@njit(cache=True, fastmath=False)
+@kernel
 def copy_states(pointers, qpos, qvel):
     """MuJoCo's qpos and qvel of every loop of a batch (their POINTERS rows) into the stacked (N, nq), (N, nv)."""
     for e in range(pointers.shape[0]):

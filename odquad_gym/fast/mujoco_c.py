@@ -17,9 +17,10 @@ from functools import cache
 
 import mujoco
 import numpy as np
-from numba import carray, njit, types
+from numba import carray, types
 from numba.extending import intrinsic
 
+from odquad_gym.jit import kernel
 from odquad_gym.layout import Field, Layout
 
 _LIBRARY_PATTERNS = ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll")
@@ -107,7 +108,7 @@ _float64_pointer = _pointer_to(types.float64)
 _int32_pointer = _pointer_to(types.int32)
 
 
-@njit(cache=True)
+@kernel
 def physics_views(row):
     """(qpos, qvel, ctrl, warning counts, site_xpos) of the data of one :data:`POINTERS` row,
     the same views as the bindings' ``data.qpos`` ... ``data.warning.number``, ``data.site_xpos``."""

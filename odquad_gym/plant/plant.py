@@ -16,8 +16,8 @@ from dataclasses import replace
 
 import mujoco
 import numpy as np
-from numba import njit
 
+from odquad_gym.jit import kernel
 from odquad_gym.params import ODQuadParams
 from odquad_gym.plant.mjcf import (
     JOINT_LOCK_NAMES,
@@ -41,7 +41,7 @@ VEHICLE_DOFS = 8
 VEHICLE_BODIES = ("platform", "mobile_frame", "rotor_frame")
 
 
-@njit(cache=True)
+@kernel
 def _weld_wrench(efc_type, efc_id, efc_j, efc_force, nefc, nv, weld_id, equality, xmat, contact_offset, wrench):
     """ODQuadPlant.contact_wrench from the constraint rows of the weld: the generalized force
     J^T f on the platform's free joint, its moment moved from the origin to the gripper point
