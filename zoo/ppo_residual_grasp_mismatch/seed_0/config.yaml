@@ -36,10 +36,12 @@ sde_sample_freq: -1
 target_kl: null
 policy_kwargs:
   net_arch:
-    pi: [64, 64]
-    vf: [64, 64]
+    pi: [128, 128]
+    vf: [128, 128]
   activation_fn: tanh
   log_std_init: -2.0
   ortho_init: true
 policy_init: {action_net_gain: 0.001, action_net_bias: zero}
+algorithm: ppo
+sac: null
 behaviour_cloning: null
