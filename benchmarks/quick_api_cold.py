@@ -22,14 +22,14 @@ from statistics import median
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
-from odquad_gym.cli import ArgumentParser, int_in  # noqa: E402 - this tree's, before the path is used
+from odquad_gym.cli import ArgumentParser, int_in  # this tree's, imported after the path is set
 
 
 def quick_api(readme: Path) -> str:
     """The first ```python block after the README's ``## Quick API`` heading."""
     text = readme.read_text(encoding="utf-8")
     section = text[text.index("## Quick API") :]
-    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    return re.search(r"```python\n(.*?)```", section, re.DOTALL).group(1)
 
 
 def cold_run(tree: Path, code: str) -> float:
