@@ -20,9 +20,9 @@ import time
 from pathlib import Path
 from statistics import median
 
+from odquad_gym.cli import ArgumentParser, int_in
+
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
-from odquad_gym.cli import ArgumentParser, int_in  # this tree's, imported after the path is set
 
 
 def quick_api(readme: Path) -> str:

@@ -7,9 +7,8 @@
 - ``error_model="numpy"``: a float division by zero gives inf or nan, as in NumPy, where
   Numba's default would compile a check and a ``ZeroDivisionError`` into every division. The
   kernels' state is checked for non-finite values where it matters (the env's
-  ``non_finite_state`` termination), and the checks cost compile time: with this model and one
-  compiled ``run_world`` for the single and the vector env, the README's quick API ran cold
-  in 15.2-16.2 s against 17.1-17.2 s before (alternated, the same box; docs/speed.md).
+  ``non_finite_state`` termination), and the checks cost compile time (the first run's compile,
+  measured against the revision before: docs/speed.md).
 """
 
 from __future__ import annotations
