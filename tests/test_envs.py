@@ -19,6 +19,7 @@ import odquad_gym
 from odquad_gym.envs.odquad_env import ODQuadEnv
 from odquad_gym.envs.reward import REWARD_TERMS
 from odquad_gym.fast.closed_loop import build_loop
+from odquad_gym.fast.loop_kernels import MODE_BASELINE, MODE_CORRECTION
 from odquad_gym.rotations import rpy_to_matrix
 from odquad_gym.trajectories import Hover
 
@@ -301,6 +302,27 @@ def test_the_residual_filter_low_passes_the_action_and_restarts_at_reset():
     np.testing.assert_array_equal(unfiltered.loop_input(ones)[1], unfiltered.gain)
     pushed = np.full((10, 6), 0.5, np.float32)
     assert not np.array_equal(rollout(env, 5, pushed)[0], rollout(make("ODQuad-Hover-v0"), 5, pushed)[0])
+
+
+def test_the_residual_deadband_is_the_baseline_inside_and_continuous_beyond():
+    """residual_deadband d: an action within +-d is the baseline bit for bit (in every world of a batch), beyond
+    it each entry is sign(a) (|a| - d) / (1 - d) of the gain, reaching the full gain at |a| = 1."""
+    d = 0.2
+    env = make("ODQuad-Hover-v0", residual_deadband=d)
+    mode = env.unwrapped.action_mode
+    inside = np.array([0.2, -0.2, 0.1, 0.0, -0.15, 0.05])
+    assert mode.loop_input(inside) == (MODE_BASELINE, pytest.approx(np.zeros(6)))
+    action = np.array([1.0, -1.0, 0.6, -0.3, 0.2, 0.21])
+    _, correction = mode.loop_input(action)
+    np.testing.assert_allclose(correction, mode.gain * np.sign(action) * np.maximum(np.abs(action) - d, 0) / (1 - d))
+    modes, inputs = mode.loop_inputs(np.stack([inside, action]), np.arange(2))
+    assert modes.tolist() == [MODE_BASELINE, MODE_CORRECTION] and not inputs[0].any()
+    small = np.full((10, 6), 0.1, np.float32)  # inside the band: the same flight as the zero residual (the
+    gated, baseline = rollout(env, 5, small)[2], rollout(make("ODQuad-Hover-v0"), 5, np.zeros((10, 6)))[2]
+    for key in ("applied_action", "pos_error", "att_error"):  # observation differs only in its last-action block)
+        np.testing.assert_array_equal([info[key] for info in gated], [info[key] for info in baseline])
+    with pytest.raises(ValueError, match="residual_deadband"):
+        make("ODQuad-Hover-v0", residual_deadband=1.0)
 
 
 # ---------------------------------------------------------------- actions

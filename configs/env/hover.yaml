@@ -21,6 +21,7 @@ sensor_noise:                            # white measurement noise (odquad_gym.s
 residual_scale: 0.1                      # 1, residual action 1 = 0.1 x (12 N per rotor, 7 N m per servo); (0, 1]
 residual_servo_scale: null               # 1, the servos' own residual scale, (0, 1]; null: residual_scale
 residual_filter_time_constant: 0.0       # s, first-order low-pass of the residual action, one step per policy period; 0: off
+residual_deadband: 0.0                   # 1, dead band of the residual action: |a| <= it is the baseline, beyond it (|a| - d) / (1 - d); [0, 1)
 # --- observation
 lookahead: 0.5                           # s, look-ahead of the reference-offset observation
 observation_clip: 10.0                   # 1, normalized observations are clipped to +-this

@@ -9,8 +9,9 @@ and ``[-max_joint_torque, max_joint_torque]`` N m per servo.
   and the action adds ``action * scale * span`` to its command, ``span`` =
   ``[max_thrust] * 4 + [max_joint_torque] * 2``, ``scale`` = ``residual_scale`` for the rotors and
   ``residual_servo_scale`` (``residual_scale`` if null) for the servos, after an optional
-  low-pass (``residual_filter_time_constant``); the sum is saturated. An all-zero
-  action runs the loop in its baseline mode: exactly the baseline, bit for bit.
+  low-pass (``residual_filter_time_constant``) and an optional dead band (``residual_deadband``);
+  the sum is saturated. An all-zero action (or one inside the dead band) runs the loop in its
+  baseline mode: exactly the baseline, bit for bit.
 * :class:`FullActionMode` (``"full"``): the action is the command itself,
   ``lower + (action + 1) / 2 * (upper - lower)``. The baseline still computes (its
   output is observed, not applied) and the observer keeps running on what is applied.
@@ -89,13 +90,21 @@ class ResidualActionMode(BatchedActionMode):
     observation noise) is damped; docs/results.md measures what that does to the residual's harm
     on a plant with nothing to correct.
 
+    ``deadband`` d in [0, 1) gates the (filtered) action entry by entry, ``sign(a) max(|a| - d, 0) / (1 - d)``:
+    a policy output within +-d is exactly the baseline, beyond it the residual grows continuously from 0
+    and still reaches the whole range at |a| = 1. A policy that acts on noisy observations moves its
+    output with the noise; inside the band that motion reaches no actuator, so on a plant with nothing
+    to correct a policy that keeps its output small flies the controller itself (docs/results.md).
+
     Batch-first: one mode maps the actions of ``num_worlds`` worlds, each with its own filter state."""
 
     name = "residual"
 
     def __init__(self, scale: float, lower: np.ndarray, upper: np.ndarray, servo_scale: float | None = None,
-                 filter_time_constant: float = 0.0, policy_period: float = 1.0, num_worlds: int = 1) -> None:
+                 filter_time_constant: float = 0.0, policy_period: float = 1.0, num_worlds: int = 1,
+                 deadband: float = 0.0) -> None:
         self.scale = float(scale)
+        self.deadband = float(deadband)
         self.servo_scale = self.scale if servo_scale is None else float(servo_scale)
         span = np.maximum(np.abs(lower), np.abs(upper))  # max_thrust (x4), max_joint_torque (x2)
         self.gain = np.array([self.scale] * ROTORS + [self.servo_scale] * SERVOS) * span
@@ -117,6 +126,8 @@ class ResidualActionMode(BatchedActionMode):
         if self.filter_step < 1.0:
             self.filtered[rows] += self.filter_step * (action - self.filtered[rows])
             action = self.filtered[rows]
+        if self.deadband > 0.0:
+            action = np.sign(action) * np.maximum(np.abs(action) - self.deadband, 0.0) / (1.0 - self.deadband)
         correcting = action.any(axis=1)  # an all-zero action is the baseline mode, bit for bit
         modes[rows[correcting]] = MODE_CORRECTION
         inputs[rows[correcting]] = self.gain * action[correcting]
@@ -149,7 +160,8 @@ ActionModeFactory = Callable[[dict[str, Any], np.ndarray, np.ndarray, int], Any]
 ACTION_MODES: dict[str, ActionModeFactory] = {
     "residual": lambda config, lower, upper, num_worlds: ResidualActionMode(
         config["residual_scale"], lower, upper, config["residual_servo_scale"],
-        config["residual_filter_time_constant"], 1.0 / config["policy_rate_hz"], num_worlds),
+        config["residual_filter_time_constant"], 1.0 / config["policy_rate_hz"], num_worlds,
+        config["residual_deadband"]),
     "full": lambda config, lower, upper, num_worlds: FullActionMode(lower, upper, num_worlds),
 }
 

@@ -85,7 +85,8 @@ class ODQuadEnv(gym.Env):
 
     ``s`` = ``residual_scale`` (default 0.1), ``s_servo`` = ``residual_servo_scale`` (default
     null: ``s``); ``a`` is low-passed first when ``residual_filter_time_constant`` > 0 (one
-    first-order step per policy period, 0 at reset; default 0: off). Residual: the correction is added to the
+    first-order step per policy period, 0 at reset; default 0: off), then gated by ``residual_deadband`` d
+    (each entry ``sign(a) max(|a| - d, 0) / (1 - d)``, default 0: off). Residual: the correction is added to the
     baseline command, then saturated to [0, 12] N, [-7, 7] N m; an all-zero action is the
     baseline bit for bit. Full: the command replaces the baseline (which still computes and
     is observed). Finite values outside [-1, 1] are clipped; NaN/inf or a shape other than
