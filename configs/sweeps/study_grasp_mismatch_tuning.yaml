@@ -7,7 +7,7 @@
 #   gamma995: a 4-s discount horizon (gamma 0.995, 2 s in the base) and gae_lambda 0.98 (0.95);
 #   net128: 128x128 policy and value nets (64x64).
 # First one training seed per config (this file), then the best config over seeds 0-4 in the same output
-# folder (study_grasp_mismatch_tuned.yaml: its seed 0 is this file's, done, not trained again).
+# folder (study_grasp_mismatch_net128.yaml: its seed 0 is this file's, done, not trained again).
 # Run: python -m agents.sweep configs/sweeps/study_grasp_mismatch_tuning.yaml, then
 # python -m agents.evaluate --sweep runs/sweeps/study_grasp_mismatch_tuning --episodes 20 --seed 1000 --skip 3.
 base_config: configs/ppo_residual_grasp.yaml   # paths are relative to the folder the command runs in
