@@ -1,0 +1,44 @@
+env_id: ODQuad-GraspTransport-v0
+action_mode: residual
+env_overrides: {reward_position_scale: 0.01, reward_attitude_scale_deg: 1.0, reward_joint_scale_deg: 1.0,
+  residual_deadband: 0.2, reward_action_size_weight: 10.0}
+max_episode_steps: null
+seed: 1
+total_timesteps: 300000
+n_envs: 16
+vec_env: batched
+torch_threads: 1
+device: cpu
+verbose: 0
+normalize: {obs: true, reward: true, clip_obs: 10.0, clip_reward: 10.0}
+eval: {freq: 50000, episodes: 2, deterministic: true, seed: 10000}
+checkpoint_freq: 50000
+checkpoint_minutes: 5.0
+comparison: {episodes: 3, seed: 1000}
+policy: MlpPolicy
+learning_rate: {type: linear, initial: 0.0003, final: 0.0}
+n_steps: 128
+batch_size: 256
+n_epochs: 10
+gamma: 0.99
+gae_lambda: 0.95
+clip_range: 0.2
+clip_range_vf: null
+normalize_advantage: true
+ent_coef: 0.0
+vf_coef: 0.5
+max_grad_norm: 0.5
+use_sde: false
+sde_sample_freq: -1
+target_kl: null
+policy_kwargs:
+  net_arch:
+    pi: [128, 128]
+    vf: [128, 128]
+  activation_fn: tanh
+  log_std_init: -2.0
+  ortho_init: true
+policy_init: {action_net_gain: 0.001, action_net_bias: zero}
+algorithm: ppo
+sac: null
+behaviour_cloning: null
