@@ -25,7 +25,7 @@ batch_size: 256
 n_epochs: 10
 gamma: 0.99
 gae_lambda: 0.95
-clip_range: 0.1
+clip_range: 0.05
 clip_range_vf: null
 normalize_advantage: true
 ent_coef: 0.0
