@@ -27,6 +27,8 @@ PAGES = [ROOT / "README.md", ROOT / "zoo" / "README.md", *sorted((ROOT / "docs")
 TEMPLATE = re.compile(r"<[a-z-]+>|\[DIR \.\.\.\]|20250101-120000|--address 10\.0\.0\.1|\bR/bin/python\b")
 SHELL_BLOCK = re.compile(r"```(?:bash|sh|shell|console)\n(.*?)```", re.DOTALL)
 EXTERNAL = {"pytest", "rl_zoo3.train", "build", "pip"}  # other projects' CLIs: only their import is checked
+# a command's leading environment assignments (NUMBA_NUM_THREADS=1 python ...): the command is checked without them
+ENV_ASSIGNMENTS = re.compile(r"^(?:[A-Z_][A-Z0-9_]*=\S*\s+)+")
 
 
 def _commands() -> list[tuple[str, str]]:
@@ -37,7 +39,7 @@ def _commands() -> list[tuple[str, str]]:
             text = block.replace("\\\n", " ")
             for line in text.splitlines():
                 line = line.split(" #")[0].strip()
-                for part in (p.strip() for p in line.split("&&")):
+                for part in (ENV_ASSIGNMENTS.sub("", p.strip()) for p in line.split("&&")):
                     if part.startswith("python ") and not TEMPLATE.search(part):
                         found.append((page.name, part))
     return found

@@ -317,9 +317,10 @@ def test_the_residual_deadband_is_the_baseline_inside_and_continuous_beyond():
     np.testing.assert_allclose(correction, mode.gain * np.sign(action) * np.maximum(np.abs(action) - d, 0) / (1 - d))
     modes, inputs = mode.loop_inputs(np.stack([inside, action]), np.arange(2))
     assert modes.tolist() == [MODE_BASELINE, MODE_CORRECTION] and not inputs[0].any()
-    small = np.full((10, 6), 0.1, np.float32)  # inside the band: the same flight as the zero residual (the
+    # inside the band: the same flight as the zero residual (the observation differs in its last-action block only)
+    small = np.full((10, 6), 0.1, np.float32)
     gated, baseline = rollout(env, 5, small)[2], rollout(make("ODQuad-Hover-v0"), 5, np.zeros((10, 6)))[2]
-    for key in ("applied_action", "pos_error", "att_error"):  # observation differs only in its last-action block)
+    for key in ("applied_action", "pos_error", "att_error"):
         np.testing.assert_array_equal([info[key] for info in gated], [info[key] for info in baseline])
     with pytest.raises(ValueError, match="residual_deadband"):
         make("ODQuad-Hover-v0", residual_deadband=1.0)
