@@ -17,7 +17,6 @@ first run's training config (``reward="run"``) or the env's defaults (``"env"``)
 from __future__ import annotations
 
 import contextlib
-import io
 import sys
 import textwrap
 import time
@@ -29,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from odquad_gym.config import as_float, as_int, printable, quote
-from odquad_gym.outputs import check_writable
+from odquad_gym.outputs import check_writable, save_figure, write_json
 
 from . import run_folder as rf
 from .baseline import BaselineAgent
@@ -349,7 +348,7 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
     if out is not None:
         out = Path(out)
         comparison["table"] = table
-        rf.atomic_write_json(out / "comparison.json", comparison)
+        write_json(out / "comparison.json", comparison)
         if plots:
             write_plots(comparison, results, out)
         print(f"wrote {out.resolve() / 'comparison.json'}" + (" and PNG plots" if plots else ""), file=stream)
@@ -398,16 +397,6 @@ def format_table(comparison: Mapping[str, Any]) -> str:
                       *textwrap.wrap(flown, TABLE_WIDTH, subsequent_indent="  "),
                       *(textwrap.wrap(reward, TABLE_WIDTH, subsequent_indent="  ") if reward else []),
                       *align(rows, 2)])
-
-
-def save_figure(figure, path: Path) -> None:
-    """A matplotlib figure as PNG, written atomically, then closed."""
-    import matplotlib.pyplot as plt
-
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=110)
-    plt.close(figure)
-    rf.atomic_write(path, buffer.getvalue())
 
 
 def write_plots(comparison: Mapping[str, Any], results: Mapping[str, Sequence[EpisodeResult]], out: Path) -> None:

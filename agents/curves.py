@@ -13,9 +13,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from odquad_gym.cli import ArgumentParser, fail, output_file
+from odquad_gym.outputs import save_figure, write_json
 
-from .comparison import save_figure
-from .run_folder import RunFolderError, atomic_write_json
+from .run_folder import RunFolderError
 
 TAGS = {"train": "rollout/ep_rew_mean", "eval": "eval/mean_reward"}
 DEFAULT_FILE = "curves.png"  # in the first run folder, with the run's other outputs
@@ -92,7 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise RunFolderError(f"{run}: the TensorBoard events under tb/ are unreadable "
                                      f"({type(error).__name__}: {error})") from None
         save_figure(draw(curves), out)
-        atomic_write_json(out.with_suffix(".json"), curves)
+        write_json(out.with_suffix(".json"), curves)
     except ValueError as error:
         return fail(parser.prog, str(error))
     except OSError as error:

@@ -11,16 +11,13 @@ finds the newest complete save. A symbolic link anywhere in the folder is refuse
 from __future__ import annotations
 
 import datetime as _dt
-import io
-import json
 import math
 import os
 import pickle
 import platform
 import re
-import tempfile
 import zipfile
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,6 +26,7 @@ import numpy as np
 
 import odquad_gym
 from odquad_gym.config import quote, read_json
+from odquad_gym.outputs import atomic_write, to_jsonable
 
 from .config import MAX_ARTIFACT_BYTES, env_kwargs
 from .errors import IncompatibleRunError, IncompleteSaveError, RunFolderBusyError, RunFolderError
@@ -45,8 +43,6 @@ TEMPORARY_PATTERN = re.compile(r"\..+\.[A-Za-z0-9_]{8}\.tmp")  # atomic_write's 
 MANIFEST_FORMAT = ARTIFACT_FORMAT = 1
 MAX_MANIFEST_BYTES = 1 << 20  # run.json grows by a session per resume, a few KB
 MAX_HISTORY_BYTES = 16 << 20  # eval.json grows by ~50 bytes per evaluation
-UMASK = os.umask(0o022)
-os.umask(UMASK)
 
 
 def now() -> str:
@@ -60,46 +56,6 @@ def is_number(value: Any) -> bool:
 
 
 # ------------------------------------------------------------------ writing
-def atomic_write(path: str | os.PathLike, data: bytes | str | Callable[[io.BytesIO], Any]) -> Path:
-    """Write ``data`` (or what ``data(buffer)`` writes) to ``path`` through a temporary file in its folder,
-    fsync'ed and ``os.replace``'d onto it: on any error ``path`` is as it was and no temporary file is left."""
-    if callable(data):
-        buffer = io.BytesIO()
-        data(buffer)
-        data = buffer.getvalue()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.chmod(temporary, 0o666 & ~UMASK)  # mkstemp makes 0600
-        with os.fdopen(descriptor, "wb") as handle:
-            handle.write(data.encode("utf-8") if isinstance(data, str) else data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
-
-
-def atomic_write_json(path: str | os.PathLike, value: Any) -> Path:
-    return atomic_write(path, json.dumps(to_jsonable(value), indent=2) + "\n")
-
-
-def to_jsonable(value: Any) -> Any:
-    """Plain JSON types from numpy scalars/arrays, tuples, paths and mappings; NaN and inf as null."""
-    if isinstance(value, Mapping):
-        return {str(k): to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [to_jsonable(v) for v in value]
-    if isinstance(value, (np.ndarray, np.generic)):
-        return to_jsonable(value.tolist())
-    if isinstance(value, Path):
-        return str(value)
-    return None if isinstance(value, float) and not np.isfinite(value) else value
-
-
 def remove_temporary_files(folder: str | os.PathLike) -> list[str]:
     """Remove what atomic writes cut short (``kill -9``) left in ``folder`` and ``checkpoints/`` (the lock's
     holder only: another process's write would lose its file); the names removed."""

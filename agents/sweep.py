@@ -33,6 +33,7 @@ from typing import Any
 
 from odquad_gym.cli import ArgumentParser, fail, output_dir
 from odquad_gym.config import check_keys, did_you_mean, integer, load_yaml, number, optional, quote
+from odquad_gym.outputs import atomic_write, write_json
 
 from . import run_folder as rf
 from .config import MAX_SEED, MAX_TIMESTEPS, SCHEMA, dump_config, load_config, validate_config
@@ -308,7 +309,7 @@ class SweepIndex:
 
     def write(self) -> None:
         self.data.update(updated=rf.now(), counts=dict(Counter(entry["status"] for entry in self.data["trials"].values())))
-        rf.atomic_write_json(self.path, self.data)
+        write_json(self.path, self.data)
 
 
 def read_index(folder: str | os.PathLike) -> dict[str, Any]:
@@ -432,7 +433,7 @@ def _run_locked(sweep: Sweep, address: str | None, states: Mapping[str, str], ve
             trials[trial.name].update(status=FINISHED, skipped=True, metrics=run_metrics(trial.run_dir))
     index.write()
     for name, config in sweep.resolved.items():
-        rf.atomic_write(sweep.output / CONFIGS_DIR / f"{name}.yaml", dump_config(config))
+        atomic_write(sweep.output / CONFIGS_DIR / f"{name}.yaml", dump_config(config))
     if not todo:
         print(f"[sweep] {sweep.output}: all {len(sweep.trials)} trials are finished", flush=True)
         return SweepResult(sweep.output, index.data)

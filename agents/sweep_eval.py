@@ -30,6 +30,7 @@ import numpy as np
 
 from odquad_gym.cli import ArgumentParser, fail
 from odquad_gym.config import markdown_cell, printable, quote, read_json
+from odquad_gym.outputs import save_figure, write_json
 
 from . import run_folder as rf
 from . import statistics as st
@@ -206,7 +207,7 @@ def evaluate_sweep(folder: str | Path, episodes: int = 20, seed: int = 1000, ove
     print(result["table"], file=stream, flush=True)
     if left_out:
         print(f"left out (not finished): {left_out}", file=stream)
-    rf.atomic_write_json(out / OUTPUT_FILE, result)
+    write_json(out / OUTPUT_FILE, result)
     print(f"wrote {(out / OUTPUT_FILE).resolve()}", file=stream)
     if plots:
         write_sweep_plots(result, out)
@@ -221,8 +222,6 @@ def write_sweep_plots(result: Mapping[str, Any], out: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from .comparison import save_figure
 
     configs = list(result["configs"])
     rows = [result["configs"][name] for name in configs]

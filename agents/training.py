@@ -30,7 +30,7 @@ import numpy as np
 
 from odquad_gym.cli import ArgumentParser, fail, int_in, output_dir
 from odquad_gym.config import read_text
-from odquad_gym.outputs import timestamped
+from odquad_gym.outputs import UMASK, atomic_write, timestamped, write_json
 
 from . import run_folder as rf
 from .config import CLI_OVERRIDES, DEFAULT_CONFIG, MAX_ENVS, MAX_SEED, MAX_TIMESTEPS, VEC_ENVS, dump_config, load_config
@@ -230,11 +230,11 @@ class RunFolder:
 
     def record_eval(self, timesteps: int, mean_return: float, metrics: Mapping[str, Any]) -> None:
         self.eval_history.append({"timesteps": int(timesteps), "mean_return": float(mean_return), **metrics})
-        rf.atomic_write_json(self.path / rf.EVAL_FILE, self.eval_history)
+        write_json(self.path / rf.EVAL_FILE, self.eval_history)
 
     def write_manifest(self) -> None:
         self.manifest["updated"] = rf.now()
-        rf.atomic_write_json(self.path / rf.MANIFEST_FILE, self.manifest)
+        write_json(self.path / rf.MANIFEST_FILE, self.manifest)
 
     def begin_session(self, config: Mapping[str, Any], command: str, start_steps: int, notes: list[str]) -> None:
         """config.yaml, command.txt, then the new session in run.json: only once everything is loaded."""
@@ -245,8 +245,8 @@ class RunFolder:
             sessions[-1]["status"] = "killed"
         command_file = self.path / rf.COMMAND_FILE
         previous = read_text(command_file, rf.COMMAND_FILE, rf.MAX_MANIFEST_BYTES) if command_file.exists() else ""
-        rf.atomic_write(self.path / rf.CONFIG_FILE, dump_config(config))
-        rf.atomic_write(command_file, previous + command + "\n")
+        atomic_write(self.path / rf.CONFIG_FILE, dump_config(config))
+        atomic_write(command_file, previous + command + "\n")
         sessions.append({"started": rf.now(), "command": command, "start_timesteps": int(start_steps), "status": "running",
                          **({"notes": list(notes)} if notes else {})})
         self.manifest.update(num_timesteps=int(start_steps), total_timesteps=config["total_timesteps"], status="running")
@@ -367,9 +367,9 @@ def _prepare_new(config_path: Path, overrides, run_dir) -> Prepared:
     lock = rf.lock_folder(staging)
     manifest = _new_manifest(config, config_path.stem, signature)
     try:
-        os.chmod(staging, 0o777 & ~rf.UMASK)  # mkdtemp makes 0700
-        rf.atomic_write(staging / rf.CONFIG_FILE, dump_config(config))
-        rf.atomic_write_json(staging / rf.MANIFEST_FILE, manifest)
+        os.chmod(staging, 0o777 & ~UMASK)  # mkdtemp makes 0700
+        atomic_write(staging / rf.CONFIG_FILE, dump_config(config))
+        write_json(staging / rf.MANIFEST_FILE, manifest)
         try:
             os.rename(staging, path)  # onto an empty folder too
         except OSError as error:

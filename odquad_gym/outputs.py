@@ -11,10 +11,15 @@ working directory.
 from __future__ import annotations
 
 import datetime as _dt
+import io
 import json
 import os
 import tempfile
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 OUTPUT_DIR_ENV = "ODQUAD_OUTPUT_DIR"
 DEFAULT_OUTPUT_DIR = "runs"
@@ -57,15 +62,60 @@ def check_writable(folder: str | os.PathLike) -> None:
                 pass
 
 
-def write_json(path: str | os.PathLike, data, indent: int = 2) -> Path:
-    """Write ``data`` as JSON to ``path`` (its folder made), through a temporary file that
-    replaces it, so that a reader never meets a half-written file; returns the absolute path."""
+UMASK = os.umask(0o022)  # the process's umask, read once (os.umask only reads it by setting it)
+os.umask(UMASK)
+
+
+def atomic_write(path: str | os.PathLike, data: bytes | str | Callable[[io.BytesIO], Any]) -> Path:
+    """Write ``data`` (or what ``data(buffer)`` writes) to ``path`` through a temporary file in its folder,
+    fsync'ed and ``os.replace``'d onto it: on any error ``path`` is as it was and no temporary file is left."""
+    if callable(data):
+        buffer = io.BytesIO()
+        data(buffer)
+        data = buffer.getvalue()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    temporary = path.with_suffix(path.suffix + ".tmp")
-    temporary.write_text(json.dumps(data, indent=indent))
-    temporary.replace(path)
-    return path.resolve()
+    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        os.chmod(temporary, 0o666 & ~UMASK)  # mkstemp makes 0600
+        with os.fdopen(descriptor, "wb") as handle:
+            handle.write(data.encode("utf-8") if isinstance(data, str) else data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    return path
 
 
-__all__ = ["DEFAULT_OUTPUT_DIR", "OUTPUT_DIR_ENV", "check_writable", "output_root", "timestamped", "write_json"]
+def to_jsonable(value: Any) -> Any:
+    """Plain JSON types from numpy scalars/arrays, tuples, paths and mappings; NaN and inf as null."""
+    if isinstance(value, Mapping):
+        return {str(k): to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, (np.ndarray, np.generic)):
+        return to_jsonable(value.tolist())
+    if isinstance(value, Path):
+        return str(value)
+    return None if isinstance(value, float) and not np.isfinite(value) else value
+
+
+def write_json(path: str | os.PathLike, data: Any, indent: int = 2) -> Path:
+    """``data`` as JSON (:func:`to_jsonable`) written by :func:`atomic_write`; the absolute path."""
+    return atomic_write(path, json.dumps(to_jsonable(data), indent=indent) + "\n").resolve()
+
+
+def save_figure(figure, path: str | os.PathLike, dpi: int = 110) -> Path:
+    """A matplotlib figure as PNG, written atomically, then closed."""
+    import matplotlib.pyplot as plt
+
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=dpi)
+    plt.close(figure)
+    return atomic_write(path, buffer.getvalue())
+
+
+__all__ = ["DEFAULT_OUTPUT_DIR", "OUTPUT_DIR_ENV", "atomic_write", "check_writable", "output_root", "save_figure", "timestamped",
+           "to_jsonable", "write_json"]

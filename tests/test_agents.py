@@ -22,6 +22,7 @@ from agents import comparison as ev
 from agents import evaluate as evaluate_cli
 from agents import run_folder as rf
 from agents.config import CONFIG_DIR, DEFAULT_CONFIG, SCHEMA, load_config, validate_config
+from odquad_gym import outputs
 
 # the agents stack end to end (training runs, run folders, sweeps): CI runs it, the edit loop skips it
 pytestmark = pytest.mark.integration
@@ -186,14 +187,14 @@ def fake_run(folder: Path, mode: str = "residual", **changes) -> Path:
         "env_overrides": dict(SHORT),
         "max_episode_steps": None,
         "normalize_obs": True,
-        "signature": rf.to_jsonable(rf.env_signature(env)),
+        "signature": outputs.to_jsonable(rf.env_signature(env)),
         "num_timesteps": 0,
         "versions": {},
     }
     env.close()
     for key, value in changes.items():
         manifest[key] = value
-    rf.atomic_write_json(folder / rf.MANIFEST_FILE, manifest)
+    outputs.write_json(folder / rf.MANIFEST_FILE, manifest)
     return folder
 
 
@@ -246,7 +247,7 @@ def test_corrupt_run_folder_is_a_clear_error(tmp_path, capsys):
 
 def test_incompatible_run_is_refused(tmp_path, capsys):
     env = make()
-    signature = rf.to_jsonable(rf.env_signature(env))
+    signature = outputs.to_jsonable(rf.env_signature(env))
     env.close()
     changed = copy.deepcopy(signature)
     changed["observation"]["blocks"][0] = ["pos_error_world", 3, 0.2]
@@ -269,7 +270,7 @@ def test_incompatible_run_is_refused(tmp_path, capsys):
 # ------------------------------------------------------------------ atomic writes
 def test_atomic_write_replaces_whole_files_and_leaves_no_temporaries(tmp_path, monkeypatch):
     target = tmp_path / "sub" / "file.json"
-    rf.atomic_write_json(target, {"a": np.float32(1.5), "b": np.arange(3)})
+    outputs.write_json(target, {"a": np.float32(1.5), "b": np.arange(3)})
     assert json.loads(target.read_text()) == {"a": 1.5, "b": [0, 1, 2]}
 
     def crash(*args):
@@ -277,7 +278,7 @@ def test_atomic_write_replaces_whole_files_and_leaves_no_temporaries(tmp_path, m
 
     monkeypatch.setattr(rf.os, "replace", crash)
     with pytest.raises(OSError, match="disk full"):
-        rf.atomic_write(target, "half")
+        outputs.atomic_write(target, "half")
     monkeypatch.undo()
     assert json.loads(target.read_text()) == {"a": 1.5, "b": [0, 1, 2]}  # untouched
     assert sorted(p.name for p in target.parent.iterdir()) == ["file.json"]  # no temporary left
@@ -289,7 +290,7 @@ def test_atomic_write_replaces_whole_files_and_leaves_no_temporaries(tmp_path, m
 
     (tmp_path / rf.MODEL_FILE).write_bytes(b"old model")
     with pytest.raises(RuntimeError):  # how save_artifacts writes SB3's zip: model.save into the atomic write
-        rf.atomic_write(tmp_path / rf.MODEL_FILE, Exploding().save)
+        outputs.atomic_write(tmp_path / rf.MODEL_FILE, Exploding().save)
     assert (tmp_path / rf.MODEL_FILE).read_bytes() == b"old model"
     assert oct(target.stat().st_mode & 0o777) != oct(0o600)  # umask permissions, not mkstemp's 0600
 

@@ -46,6 +46,7 @@ from agents import run_folder as rf
 from agents.config import CONFIG_DIR, load_config, validate_config
 from agents.training import TrainingError, train
 from agents.training import main as train_main
+from odquad_gym import outputs
 from odquad_gym.config import MAX_YAML_BYTES, QUOTE_CHARS, load_yaml, parse_yaml, quote
 from odquad_gym.params import ODQuadParams
 from tests.conftest import start_train_process, write_training_config
@@ -515,7 +516,7 @@ def test_bad_run_folders_and_configs_give_one_line(tiny_run, tmp_path, capsys):
     sessions = copy_run(tiny_run, tmp_path / "sessions")
     info = manifest(sessions)
     info["sessions"] = "x"
-    rf.atomic_write_json(sessions / rf.MANIFEST_FILE, info)
+    outputs.write_json(sessions / rf.MANIFEST_FILE, info)
     assert train_main(["--resume", str(sessions), "--no-progress-bar"]) == 2
     assert "sessions: expected array" in one_line_error(capsys)
     assert evaluate_cli.main(["--runs", str(sessions), "--episodes", "1", "--out", str(tmp_path / "o")]) == 2

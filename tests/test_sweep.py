@@ -20,6 +20,7 @@ import yaml
 from agents import run_folder as rf
 from agents import sweep as sw
 from agents.training import train
+from odquad_gym import outputs
 from tests.conftest import write_training_config
 
 # the agents stack end to end (training runs, run folders, sweeps): CI runs it, the edit loop skips it
@@ -194,7 +195,7 @@ def test_sweep_failure_resume_and_evaluation(tmp_path):
     killed = manifest(blocked.run_dir)
     killed["status"] = "running"
     killed["sessions"][-1]["status"] = "running"
-    rf.atomic_write_json(blocked.run_dir / rf.MANIFEST_FILE, killed)
+    outputs.write_json(blocked.run_dir / rf.MANIFEST_FILE, killed)
     finished_before = {t.name: (t.run_dir / rf.MANIFEST_FILE).stat().st_mtime_ns for t in sweep.trials if t is not blocked}
 
     # 3. rerun: finished trials are skipped, the interrupted one resumes from its save

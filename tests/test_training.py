@@ -26,6 +26,7 @@ from agents import comparison as ev
 from agents import run_folder as rf
 from agents.config import CONFIG_DIR, load_config
 from agents.training import TrainingError, main, train
+from odquad_gym import outputs
 from tests.conftest import start_train_process, write_training_config
 
 # the agents stack end to end (training runs, run folders, sweeps): CI runs it, the edit loop skips it
@@ -337,7 +338,7 @@ def test_corrupt_or_incompatible_trained_run_is_refused(tmp_path, residual_run):
     info = manifest(incompatible)
     info["signature"]["observation"]["blocks"] = info["signature"]["observation"]["blocks"][:-1]
     info["signature"]["observation"]["size"] = 38
-    rf.atomic_write_json(incompatible / rf.MANIFEST_FILE, info)
+    outputs.write_json(incompatible / rf.MANIFEST_FILE, info)
     with pytest.raises(IncompatibleRunError, match="observation layout differs"):
         ev.compare([incompatible], episodes=1, overrides={"episode_duration": 1.0})
     with pytest.raises(IncompatibleRunError, match="observation layout differs"):
