@@ -65,25 +65,6 @@ def ppo_steps_per_s(config_path: Path, rollouts: int, config: dict[str, Any] | N
             "ppo_update_s_per_rollout": (wall - timer.rollout_s) / rollouts}
 
 
-def ppo_defaults_steps_per_s(env_id: str, vec_env: str, n_envs: int, steps: int) -> float:
-    """SB3 PPO with its own defaults (MlpPolicy, n_steps 2048 per env, CPU, torch threads 1) on
-    ``n_envs`` residual envs, the setting of the peers' PPO figures; steps/s of ``learn``."""
-    import torch
-    from stable_baselines3 import PPO
-
-    from .ppo import make_vec_env
-
-    torch.set_num_threads(1)
-    config = {"env_id": env_id, "action_mode": "residual", "env_overrides": {}, "max_episode_steps": None}
-    venv = make_vec_env(config, n_envs, vec_env, seed=0)
-    model = PPO("MlpPolicy", venv, seed=0, device="cpu", verbose=0, n_steps=max(2048 // n_envs, 64))
-    start = time.perf_counter()
-    model.learn(total_timesteps=steps, progress_bar=False)
-    wall = time.perf_counter() - start
-    venv.close()
-    return model.num_timesteps / wall
-
-
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = bench.build_parser((*bench.SKIPPABLE, "ppo"))
     parser.prog = "python -m agents.bench"

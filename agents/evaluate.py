@@ -16,10 +16,8 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
-from odquad_gym.cli import ArgumentParser, fail, float_in, int_in, output_dir
-from odquad_gym.config import parse_yaml
+from odquad_gym.cli import ArgumentParser, fail, float_in, int_in, key_value, output_dir
 from odquad_gym.outputs import timestamped
 
 from .comparison import DEFAULT_EVAL_ENVS, EVAL_VEC_ENVS, REWARD_SOURCES, compare
@@ -27,16 +25,6 @@ from .config import MAX_EPISODE_STEPS, MAX_SEED
 from .sweep_eval import evaluate_sweep
 
 MAX_EPISODES = 10**6  # keeps seed + episode within the seeds gymnasium accepts
-
-
-def _parse_override(text: str) -> tuple[str, Any]:
-    key, sep, value = text.partition("=")
-    if not sep or not key.strip():
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text[:80]!r}")
-    try:
-        return key.strip(), parse_yaml(value, f"--override {key.strip()}")
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -52,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     add("--out", type=output_dir, default=None, help="output folder (default runs/comparison-<timestamp>, output root)")
     add("--reward", choices=REWARD_SOURCES, default="run",
         help="one reward for every row: the first run's training-config reward (default) or the env's default")
-    add("--override", type=_parse_override, action="append", default=[], metavar="KEY=VALUE",
+    add("--override", type=key_value("--override"), action="append", default=[], metavar="KEY=VALUE",
         help="env config override for every agent (YAML value), e.g. episode_duration=5.0")
     add("--max-episode-steps", type=int_in(1, MAX_EPISODE_STEPS), default=None)
     add("--full-baseline", action="store_true", default=None,

@@ -1,16 +1,8 @@
-"""Seeds x configs sweeps of ``train.py`` runs on Ray Tune: local by default, a cluster by address.
+"""Seeds x configs sweeps of ``train.py`` runs on Ray Tune, local or on a cluster (docs/training.md, "Sweeps on Ray").
 
-::
-
-    python -m agents.sweep configs/sweeps/hover_smoke.yaml                 # a private local Ray (never a running cluster)
-    python -m agents.sweep configs/sweeps/hover_smoke.yaml --address auto  # an existing cluster (or RAY_ADDRESS)
-    python -m agents.evaluate --sweep runs/sweeps/hover_smoke               # IQM and CIs per config
-
-The sweep file, the folder (``sweep.json``, ``configs/``, ``runs/<config>/seed_<s>/``, ``ray/``) and the
-rules: docs/training.md, "Sweeps on Ray". Each trial is :func:`agents.training.train` in a Ray worker;
-``sweep.json`` comes from Tune's ``ResultGrid``. The run folders, not Tune's records, are the state: a
-rerun (whose targets may change, which ``Tuner.restore`` cannot replay) skips the trials finished at
-``total_timesteps`` and resumes the others.
+Each trial is :func:`agents.training.train` in a Ray worker; ``sweep.json`` comes from Tune's ``ResultGrid``. The run
+folders, not Tune's records, are the state: a rerun (whose targets may change, which ``Tuner.restore`` cannot replay)
+skips the trials finished at ``total_timesteps`` and resumes the others.
 """
 
 from __future__ import annotations
@@ -81,8 +73,7 @@ class Sweep:
 def _seeds(key: str, value: Any) -> list[int]:
     if not isinstance(value, list) or not value:
         raise ValueError(f"{key}: expected a non-empty list of training seeds, got {quote(value)}")
-    seeds = [integer(0, MAX_SEED)(f"{key}[{i}]", seed) for i, seed in enumerate(value)]
-    if len(set(seeds)) != len(seeds):
+    if len(seeds := [integer(0, MAX_SEED)(f"{key}[{i}]", seed) for i, seed in enumerate(value)]) != len(set(seeds)):
         raise ValueError(f"{key}: seeds must be distinct, got {quote(value)}")
     return seeds
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 from statistics import median
 from typing import Any
@@ -31,7 +32,6 @@ from typing import Any
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))  # the checkout's odquad_gym and agents, when run as a script
 
-from agents.bench import ppo_defaults_steps_per_s
 from odquad_gym import bench
 from odquad_gym.cli import ArgumentParser, int_in, output_file
 
@@ -50,6 +50,25 @@ PEER_RUNS = (
 )
 OURS_VECTOR = ((bench.VECTOR_TASKS[0], 16), (bench.VECTOR_TASKS[0], 64), (bench.VECTOR_TASKS[0], 256),
                (bench.VECTOR_TASKS[2], 16), (bench.VECTOR_TASKS[2], 64), (bench.VECTOR_TASKS[2], 256))
+
+
+def ppo_defaults_steps_per_s(env_id: str, vec_env: str, n_envs: int, steps: int) -> float:
+    """SB3 PPO with its own defaults (MlpPolicy, n_steps 2048 per env, CPU, torch threads 1) on
+    ``n_envs`` residual envs, the setting of the peers' PPO figures; steps/s of ``learn``."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from agents.ppo import make_vec_env
+
+    torch.set_num_threads(1)
+    config = {"env_id": env_id, "action_mode": "residual", "env_overrides": {}, "max_episode_steps": None}
+    venv = make_vec_env(config, n_envs, vec_env, seed=0)
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu", verbose=0, n_steps=max(2048 // n_envs, 64))
+    start = time.perf_counter()
+    model.learn(total_timesteps=steps, progress_bar=False)
+    wall = time.perf_counter() - start
+    venv.close()
+    return model.num_timesteps / wall
 
 
 def run_peer(python: str, script: str, arguments: list[str]) -> list[dict[str, Any]]:

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import NoReturn
 
-from odquad_gym.config import as_float, as_int
+from odquad_gym.config import as_float, as_int, parse_yaml
 
 _KEY = "value"  # the key the config checks name; replaced by the option's name in the message
 EXIT_USAGE = 2  # argparse's status for a bad command line; every CLI uses it for bad input
@@ -35,6 +35,22 @@ class ArgumentParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(EXIT_USAGE, f"{self.prog}: error: {' '.join(message.split())}\n")
+
+
+def key_value(flag: str, max_chars: int | None = None):
+    """An argument type ``KEY=VALUE`` -> ``(key, value)``, the value read as YAML (bounded as every YAML the project
+    reads); text over ``max_chars`` is refused."""
+
+    def parse(text: str) -> tuple[str, object]:
+        key, sep, raw = text.partition("=")
+        if not sep or not key.strip() or (max_chars is not None and len(text) > max_chars):
+            raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text[:40]!r}")
+        try:
+            return key.strip(), parse_yaml(raw, f"{flag} {key.strip()[:40]}")
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(str(error)) from None
+
+    return parse
 
 
 def fail(prog: str, message: str) -> int:

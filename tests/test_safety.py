@@ -47,6 +47,7 @@ from agents.config import CONFIG_DIR, load_config, validate_config
 from agents.training import TrainingError, train
 from agents.training import main as train_main
 from odquad_gym import outputs
+from odquad_gym.cli import key_value
 from odquad_gym.config import MAX_YAML_BYTES, QUOTE_CHARS, load_yaml, parse_yaml, quote
 from odquad_gym.params import ODQuadParams
 from tests.conftest import start_train_process, write_training_config
@@ -266,7 +267,7 @@ def test_alias_bomb_is_refused_fast_everywhere(tmp_path):
     refused_fast(lambda: ODQuadParams.from_yaml(path), "anchors and aliases")
     refused_fast(lambda: parse_yaml(BOMB, "--override x"), "anchors and aliases")
     flow = "{" + BOMB.replace("\n", ", ") + "}"
-    refused_fast(lambda: evaluate_cli._parse_override(f"episode_duration={flow}"), "anchors and aliases", argparse.ArgumentTypeError)
+    refused_fast(lambda: key_value("--override")(f"episode_duration={flow}"), "anchors and aliases", argparse.ArgumentTypeError)
 
 
 def test_yaml_size_and_depth_are_bounded(tmp_path):

@@ -11,7 +11,6 @@ import numpy as np
 
 from odquad_gym import cli
 from odquad_gym.closed_loop import ClosedLoop
-from odquad_gym.config import parse_yaml
 from odquad_gym.control import ControllerConfig
 from odquad_gym.control.config import merge_settings
 from odquad_gym.outputs import write_json
@@ -143,14 +142,8 @@ def positive_int(text: str) -> int:
 
 def controller_override(text: str) -> dict:
     """``a.b=value`` -> {"a": {"b": value}}, the value read as a YAML scalar."""
-    key, sep, raw = text.partition("=")
-    if not sep or not key.strip() or len(text) > MAX_OVERRIDE_LENGTH:
-        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text[:40]!r}")
-    try:
-        value = parse_yaml(raw, f"--controller {key.strip()[:40]}")
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error)) from None
-    for part in reversed(key.strip().split(".")):
+    key, value = cli.key_value("--controller", MAX_OVERRIDE_LENGTH)(text)
+    for part in reversed(key.split(".")):
         value = {part: value}
     return value
 
