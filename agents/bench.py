@@ -16,7 +16,7 @@ from typing import Any
 from odquad_gym import bench
 from odquad_gym.cli import input_file
 
-from .config import DEFAULT_CONFIG
+from .config import DEFAULT_CONFIG, load_config
 
 PPO_ROWS = (
     ("ppo_steps_per_s", "SB3 PPO learn, default config"),
@@ -46,7 +46,6 @@ def ppo_steps_per_s(config_path: Path, rollouts: int, config: dict[str, Any] | N
         def _on_step(self) -> bool:
             return True
 
-    from .config import load_config
     from .ppo import build_model, hover_action, make_env, make_training_env
 
     config = config if config is not None else load_config(config_path)
@@ -60,7 +59,7 @@ def ppo_steps_per_s(config_path: Path, rollouts: int, config: dict[str, Any] | N
     model.learn(total_timesteps=steps, callback=timer, progress_bar=False)
     wall = time.perf_counter() - start
     venv.close()
-    return {"ppo_steps_per_s": steps / wall, "ppo_config": str(config_path.name),
+    return {"ppo_steps_per_s": steps / wall, "ppo_config": config_path.name,
             "ppo_rollout_fraction": timer.rollout_s / wall, "ppo_collect_steps_per_s": steps / timer.rollout_s,
             "ppo_update_s_per_rollout": (wall - timer.rollout_s) / rollouts}
 
@@ -73,8 +72,6 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parser.parse_args(argv)
     configs = {}
     if "ppo" not in args.skip:
-        from .config import load_config
-
         for flag, path in (("--ppo-config", args.ppo_config), ("--ppo-full-config", args.ppo_full_config)):
             try:  # before the benchmark runs: a bad config is one line, not a traceback minutes later
                 configs[flag] = load_config(path)

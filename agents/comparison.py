@@ -1,17 +1,8 @@
 """The comparison: learned policies against the analytic controller on the same held-out episodes.
 
-The library behind ``python -m agents.evaluate`` and train.py's final table (docs/training.md,
-"Compare with the analytic controller"). Every agent runs episodes ``reset(seed=seed + i)``:
-
-* ``analytic`` / ``analytic_no_comp``: the controller with / without wrench compensation (zero residual);
-* ``analytic_full_io`` (``full_baseline``, or a full-mode run): :class:`~agents.baseline.BaselineAgent` in
-  full mode, the controller's command replayed through the full-action interface;
-* every run: its policy and frozen VecNormalize statistics, its action mode and env overrides.
-
-Scenario overrides apply to every agent. One reward scores every row: the ``reward_*`` keys of the
-first run's training config (``reward="run"``) or the env's defaults (``"env"``), an explicit
-``reward_*`` override winning. Metrics per episode over its policy steps after ``skip_seconds``
-(:data:`METRICS`; the RMS 6-DoF error is the pair pos/att RMS), then means over episodes.
+The library behind ``python -m agents.evaluate`` and train.py's final table; its rows, reward and
+metrics are described in docs/training.md, "Compare with the analytic controller". Metrics are per
+episode over its policy steps after ``skip_seconds`` (:data:`METRICS`), then means over episodes.
 """
 
 from __future__ import annotations
@@ -20,6 +11,7 @@ import contextlib
 import sys
 import textwrap
 import time
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -147,9 +139,9 @@ class _EpisodeRecord:
 
     def result(self, seed: int, dt: float, terminated: bool, reason: str, skip_seconds: float,
                trace: bool) -> EpisodeResult:
-        times = np.array([step[0] for step in self.steps])
+        times, *errors, thrust = (np.array(column) for column in zip(*self.steps))
         keep = times > skip_seconds + 1e-9
-        pos, att, joint = (np.array([step[i] for step in self.steps]).reshape(len(times), -1)[keep] for i in (1, 2, 3))
+        pos, att, joint = (x.reshape(len(times), -1)[keep] for x in errors)
         pos_norm, att_norm, joint_norm = (np.linalg.norm(x, axis=1) if x.size else x for x in (pos, att, joint))
         deg = np.degrees
         return EpisodeResult(
@@ -158,7 +150,7 @@ class _EpisodeRecord:
             pos_rms_mm=1e3 * _rms(pos_norm), pos_max_mm=1e3 * _max(pos_norm),
             att_rms_deg=deg(_rms(att_norm)), att_max_deg=deg(_max(att_norm)),
             joint_rms_deg=deg(_rms(joint_norm)), joint_max_deg=deg(_max(joint_norm)),
-            energy_Ns=float(np.sum(np.array([step[4] for step in self.steps])[keep]) * dt), ret=self.total,
+            energy_Ns=float(np.sum(thrust[keep]) * dt), ret=self.total,
             pos_axis_rms_mm=[1e3 * _rms(pos[:, i]) for i in range(3)] if pos.size else [],
             att_axis_max_deg=[deg(_max(np.abs(att[:, i]))) for i in range(3)] if att.size else [],
             trace={"time": times[keep].tolist(), "pos_error_mm": (1e3 * pos_norm).tolist(),
@@ -201,10 +193,9 @@ def summarize(results: Sequence[EpisodeResult]) -> dict[str, Any]:
         values = np.array([r.metric(key) for r in results], dtype=float)
         summary[key] = float(np.nanmean(values)) if values.size else float("nan")
         summary[f"{key}_std"] = float(np.nanstd(values)) if values.size else float("nan")
-    summary["pos_max_mm_worst"] = float(np.nanmax([r.pos_max_mm for r in results]))
-    summary["att_max_deg_worst"] = float(np.nanmax([r.att_max_deg for r in results]))
-    reasons = [r.termination_reason for r in results if r.termination_reason]
-    summary["terminations"] = {reason: reasons.count(reason) for reason in reasons}
+    for key in ("pos_max_mm", "att_max_deg"):
+        summary[f"{key}_worst"] = float(np.nanmax([r.metric(key) for r in results]))
+    summary["terminations"] = dict(Counter(r.termination_reason for r in results if r.termination_reason))
     return summary
 
 
@@ -221,8 +212,7 @@ class AgentSpec:
     kind: str  # analytic | policy
     action_mode: str
     overrides: dict[str, Any]
-    agent: Any = None
-    run: rf.LoadedRun | None = None
+    agent: Any = None  # a BaselineAgent, or the policy's rf.LoadedRun
 
 
 def check_skip(env, skip_seconds: float) -> None:
@@ -305,7 +295,7 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
         while name in names:
             name += "'"
         names.add(name)
-        specs.append(AgentSpec(name, "policy", manifest["action_mode"], {**own, **shared}, loaded, loaded))
+        specs.append(AgentSpec(name, "policy", manifest["action_mode"], {**own, **shared}, loaded))
     for spec in (spec for spec in specs if spec.kind == "analytic"):
         with make_env(env_id, spec.action_mode, spec.overrides, max_episode_steps) as env:
             check_skip(env, skip_seconds)
@@ -340,8 +330,8 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
                  "delta_vs_analytic_pct": {key: percent_change(summary[key], summaries[ANALYTIC][key])
                                            for key, *_ in METRICS},
                  "episodes": [r.to_json() for r in results[spec.name]], "wall_time_s": timings[spec.name]}
-        if spec.run is not None:
-            entry.update(run=str(spec.run.path), num_timesteps=spec.run.manifest.get("num_timesteps"))
+        if spec.kind == "policy":
+            entry.update(run=str(spec.agent.path), num_timesteps=spec.agent.manifest.get("num_timesteps"))
         comparison["agents"][spec.name] = entry
     table = format_table(comparison)
     print(table, file=stream, flush=True)
@@ -385,18 +375,17 @@ def format_table(comparison: Mapping[str, Any]) -> str:
     title = (f"{comparison['env_id']}: {comparison['episodes']} episodes, seeds {seeds[0]}..{seeds[-1]}, means over "
              f"episodes ({f'after the first {skip:g} s' if skip else 'whole episodes'}); d: change vs analytic"
              if seeds else comparison["env_id"])
+    def listed(values: Mapping[str, Any]) -> str:
+        return ", ".join(f"{k}={printable(v)}" for k, v in values.items())
+
     # what every row flies besides the reward: the plant and task the runs were trained on, and --override's
     plant = comparison.get("plant_overrides") or {}
-    flown = "every row flies the same episodes of the env " + (
-        "with " + ", ".join(f"{k}={printable(v)}" for k, v in plant.items()) if plant else "at its defaults")
+    flown = "every row flies the same episodes of the env " + (f"with {listed(plant)}" if plant else "at its defaults")
     if observed := comparison.get("observed_controller"):  # a full-mode run's controller settings
-        flown += "; the full-mode rows observe the command of a controller with " + ", ".join(
-            f"{k}={printable(v)}" for k, v in observed.items())
+        flown += f"; the full-mode rows observe the command of a controller with {listed(observed)}"
     reward = comparison.get("reward", {}).get("description")
-    return "\n".join([*textwrap.wrap(title, TABLE_WIDTH, subsequent_indent="  "),
-                      *textwrap.wrap(flown, TABLE_WIDTH, subsequent_indent="  "),
-                      *(textwrap.wrap(reward, TABLE_WIDTH, subsequent_indent="  ") if reward else []),
-                      *align(rows, 2)])
+    return "\n".join([*(line for text in (title, flown, reward) if text
+                        for line in textwrap.wrap(text, TABLE_WIDTH, subsequent_indent="  ")), *align(rows, 2)])
 
 
 def write_plots(comparison: Mapping[str, Any], results: Mapping[str, Sequence[EpisodeResult]], out: Path) -> None:
@@ -408,9 +397,9 @@ def write_plots(comparison: Mapping[str, Any], results: Mapping[str, Sequence[Ep
     names = list(comparison["agents"])
     cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     colors = [cycle[i % len(cycle)] for i in range(len(names))]
+    summaries = [comparison["agents"][n]["summary"] for n in names]
     figure, axes = plt.subplots(3, 3, figsize=(13, 10))
     for axis, (key, title, unit, _) in zip(axes.flat, METRICS):
-        summaries = [comparison["agents"][n]["summary"] for n in names]
         axis.bar(range(len(names)), [s[key] for s in summaries], yerr=[s[f"{key}_std"] for s in summaries],
                  color=colors, capsize=3)
         axis.set_xticks(range(len(names)), names, rotation=20, ha="right", fontsize=8)
@@ -420,17 +409,15 @@ def write_plots(comparison: Mapping[str, Any], results: Mapping[str, Sequence[Ep
     figure.tight_layout()
     save_figure(figure, out / "comparison.png")
 
-    figure, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    for name, color in zip(names, colors):
-        if trace := (results[name][0].trace if results[name] else None):
-            top.plot(trace["time"], trace["pos_error_mm"], label=name, color=color, lw=1)
-            bottom.plot(trace["time"], trace["att_error_deg"], label=name, color=color, lw=1)
-    top.set_ylabel("|p_d - p| (mm)")
-    bottom.set_ylabel("attitude error norm (deg)")
-    bottom.set_xlabel("time (s)")
-    top.legend(fontsize=8)
-    for axis in (top, bottom):
+    figure, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for axis, key, label in zip(axes, ("pos_error_mm", "att_error_deg"), ("|p_d - p| (mm)", "attitude error norm (deg)")):
+        for name, color in zip(names, colors):
+            if trace := (results[name][0].trace if results[name] else None):
+                axis.plot(trace["time"], trace[key], label=name, color=color, lw=1)
+        axis.set_ylabel(label)
         axis.grid(alpha=0.3)
+    axes[1].set_xlabel("time (s)")
+    axes[0].legend(fontsize=8)
     figure.suptitle(f"{comparison['env_id']}, seed {comparison['seeds'][0] if comparison['seeds'] else '-'}")
     figure.tight_layout()
     save_figure(figure, out / "errors_first_episode.png")

@@ -30,13 +30,17 @@ def read_curves(run_dir: Path) -> dict[str, dict[str, list[float]]]:
         raise RunFolderError(f"{run_dir}: no TensorBoard events under tb/ (not a training run folder?)")
     curves: dict[str, dict[str, list[float]]] = {name: {"steps": [], "wall_s": [], "value": []} for name in TAGS}
     for path in files:  # one file per session (a resumed run has several)
-        events = EventAccumulator(str(path), size_guidance={"scalars": 0})
-        events.Reload()
-        for name, tag in TAGS.items():
-            for event in events.Scalars(tag) if tag in events.Tags()["scalars"] else ():
-                curves[name]["steps"].append(event.step)
-                curves[name]["wall_s"].append(event.wall_time)
-                curves[name]["value"].append(event.value)
+        try:
+            events = EventAccumulator(str(path), size_guidance={"scalars": 0})
+            events.Reload()
+            for name, tag in TAGS.items():
+                for event in events.Scalars(tag) if tag in events.Tags()["scalars"] else ():
+                    curves[name]["steps"].append(event.step)
+                    curves[name]["wall_s"].append(event.wall_time)
+                    curves[name]["value"].append(event.value)
+        except Exception as error:  # noqa: BLE001 - TensorBoard's reader: any failure is an unreadable file
+            raise RunFolderError(f"{run_dir}: the TensorBoard events under tb/ are unreadable "
+                                 f"({type(error).__name__}: {error})") from None
     start = min((t for curve in curves.values() for t in curve["wall_s"]), default=0.0)
     for curve in curves.values():
         curve["wall_s"] = [t - start for t in curve["wall_s"]]
@@ -55,9 +59,8 @@ def draw(curves: dict[str, dict]):
     for label, run in curves.items():
         for name, style in (("train", "-"), ("eval", "o--")):
             if (curve := run[name])["steps"]:
-                axes[0].plot(curve["steps"], curve["value"], style, label=f"{label} ({name})", markersize=3)
-                axes[1].plot([t / 60 for t in curve["wall_s"]], curve["value"], style, label=f"{label} ({name})",
-                             markersize=3)
+                for axis, x in zip(axes, (curve["steps"], [t / 60 for t in curve["wall_s"]])):
+                    axis.plot(x, curve["value"], style, label=f"{label} ({name})", markersize=3)
     # 200k, 1M instead of matplotlib's default "1e6" offset text, which sits on top of the axis label
     axes[0].xaxis.set_major_formatter(EngFormatter(sep=""))
     axes[0].set_xlabel("env steps")
@@ -84,13 +87,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise RunFolderError(f"run folder {str(run)!r} {'is not a folder' if run.exists() else 'does not exist'}")
             # a sweep's trials are all seed_<s>: then the label is config/seed_<s>
             label = run.name if sum(r.name == run.name for r in args.runs) == 1 else f"{run.parent.name}/{run.name}"
-            try:
-                curves[label] = read_curves(run)
-            except RunFolderError:
-                raise
-            except Exception as error:  # noqa: BLE001 - TensorBoard's reader: any failure is an unreadable file
-                raise RunFolderError(f"{run}: the TensorBoard events under tb/ are unreadable "
-                                     f"({type(error).__name__}: {error})") from None
+            curves[label] = read_curves(run)
         save_figure(draw(curves), out)
         write_json(out.with_suffix(".json"), curves)
     except ValueError as error:

@@ -7,13 +7,13 @@ scores); :func:`stratified_bootstrap_ci` its ``StratifiedBootstrap`` (``task_boo
 runs resampled independently in each task) with the percentile interval; :func:`probability_of_improvement`
 its P(X > Y) (per task the Mann-Whitney statistic over ``n_x n_y``, ties 1/2, averaged over tasks).
 
-``rliable`` itself is no dependency: it imports ``arch``, which does not import with the pandas
-that Ray needs (``arch`` 7.2 against pandas 3); these definitions are a few lines of NumPy.
+``rliable`` itself is no dependency: its ``arch`` (7.2) does not import with the pandas (3) that Ray needs.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,11 +43,7 @@ def iqm(scores, axis=None) -> float | np.ndarray:
     return stats.trim_mean(np.asarray(scores, dtype=float), IQM_CUT, axis=axis)
 
 
-def mean(scores, axis=None) -> float | np.ndarray:
-    return np.mean(np.asarray(scores, dtype=float), axis=axis)
-
-
-AGGREGATES: dict[str, Callable] = {"iqm": iqm, "mean": mean}
+AGGREGATES: dict[str, Callable] = {"iqm": iqm, "mean": np.mean}
 
 
 @dataclass
@@ -66,12 +62,14 @@ def _resample(rng: np.random.Generator, matrix: np.ndarray, count: int) -> np.nd
     return matrix[rng.integers(0, runs, size=(count, runs, tasks)), np.arange(tasks)]
 
 
-def _percentile_interval(replicates: Callable[[np.random.Generator, int], np.ndarray], values_per_replicate: int,
-                         reps: int, size: float, seed: int) -> tuple[float, float]:
-    """The percentile interval of ``reps`` bootstrap replicates, drawn in blocks of bounded memory."""
+def _percentile_interval(statistic: Callable[..., np.ndarray], matrices: Sequence[np.ndarray], reps: int, size: float,
+                         seed: int) -> tuple[float, float]:
+    """The percentile interval of ``statistic`` over ``reps`` bootstrap replicates of the (runs, tasks) ``matrices``,
+    each resampled per task, in blocks of bounded memory (a replicate's statistic pairs the runs of all matrices)."""
     rng = np.random.default_rng(seed)
-    block = max(1, BLOCK_VALUES // values_per_replicate)
-    values = np.concatenate([replicates(rng, min(block, reps - start)) for start in range(0, reps, block)])
+    block = max(1, BLOCK_VALUES // (math.prod(m.shape[0] for m in matrices) * matrices[0].shape[1]))
+    values = np.concatenate([statistic(*(_resample(rng, m, min(block, reps - start)) for m in matrices))
+                             for start in range(0, reps, block)])
     low, high = np.quantile(values, [(1.0 - size) / 2.0, (1.0 + size) / 2.0])
     return float(low), float(high)
 
@@ -87,11 +85,8 @@ def stratified_bootstrap_ci(scores, aggregate: str = "iqm", reps: int = BOOTSTRA
     if reps < 1:
         raise ValueError(f"reps: {reps} must be >= 1")
     function = AGGREGATES[aggregate]
-
-    def replicates(rng: np.random.Generator, count: int) -> np.ndarray:
-        return function(_resample(rng, matrix, count).reshape(count, -1), axis=1)
-
-    return Estimate(float(function(matrix)), *_percentile_interval(replicates, matrix.size, reps, size, seed))
+    interval = _percentile_interval(lambda r: function(r.reshape(len(r), -1), axis=1), [matrix], reps, size, seed)
+    return Estimate(float(function(matrix)), *interval)
 
 
 def _pair(x, y, lower_is_better: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -102,25 +97,23 @@ def _pair(x, y, lower_is_better: bool) -> tuple[np.ndarray, np.ndarray]:
     return (-a, -b) if lower_is_better else (a, b)
 
 
+def _win_rate(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """P(a > b), ties 1/2, over every pair of runs in every task: ``a`` (..., runs_a, tasks), ``b`` (..., runs_b, tasks).
+    (Every task has the same pairs, so this is the mean over tasks of the per-task Mann-Whitney statistics.)"""
+    a, b = a[..., :, None, :], b[..., None, :, :]
+    return ((a > b) + 0.5 * (a == b)).mean(axis=(-3, -2, -1))
+
+
 def probability_of_improvement(x, y, lower_is_better: bool = False) -> float:
     """P(X beats Y) over tasks: ``x`` (runs_x, tasks), ``y`` (runs_y, tasks), the same tasks."""
-    a, b = _pair(x, y, lower_is_better)
-    wins = (a[:, None, :] > b[None, :, :]).astype(float) + 0.5 * (a[:, None, :] == b[None, :, :])
-    return float(np.mean(wins.mean(axis=(0, 1))))
+    return float(_win_rate(*_pair(x, y, lower_is_better)))
 
 
 def probability_of_improvement_ci(x, y, lower_is_better: bool = False, reps: int = BOOTSTRAP_REPS,
                                   size: float = CI_SIZE, seed: int = 0) -> Estimate:
     """:func:`probability_of_improvement` and its interval, both ``x``'s and ``y``'s runs resampled per task."""
     a, b = _pair(x, y, lower_is_better)
-
-    def replicates(rng: np.random.Generator, count: int) -> np.ndarray:
-        ra, rb = _resample(rng, a, count), _resample(rng, b, count)
-        wins = (ra[:, :, None, :] > rb[:, None, :, :]) + 0.5 * (ra[:, :, None, :] == rb[:, None, :, :])
-        return wins.mean(axis=(1, 2, 3))
-
-    interval = _percentile_interval(replicates, a.shape[0] * b.shape[0] * a.shape[1], reps, size, seed)
-    return Estimate(probability_of_improvement(a, b), *interval)  # a, b already signed
+    return Estimate(float(_win_rate(a, b)), *_percentile_interval(_win_rate, [a, b], reps, size, seed))
 
 
 def paired_percent_difference(policy, reference) -> np.ndarray:

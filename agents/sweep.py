@@ -138,7 +138,7 @@ def _configs(key: str, value: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
     configs = {}
     for name, overrides in value.items():
         name = _name(f"{key}.{name}", name)
-        if not isinstance(overrides if overrides is not None else {}, Mapping):
+        if overrides is not None and not isinstance(overrides, Mapping):
             raise ValueError(f"{key}.{name}: expected a mapping of overrides, got {quote(overrides)}")
         configs[name] = dict(overrides or {})
     return configs
@@ -253,11 +253,8 @@ def run_trial(spec: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _limit_physics_threads(cpus: float) -> None:
-    """The batched envs' Numba threads (in this thread, the one that trains) to the trial's CPUs.
-
-    Numba starts a thread per core in every trial, and its OpenMP threads spin while they
-    wait: two 1-CPU trials on 2 cores, each stepping its 16 envs on 2 threads, trained the
-    grasp config at 105 steps/s each beside a test run, against 889 with one thread each (docs/speed.md)."""
+    """The batched envs' Numba threads (in this thread, the one that trains) to the trial's CPUs: Numba starts a thread
+    per core in every trial, and its OpenMP threads spin while they wait (docs/speed.md: 105 against 889 steps/s)."""
     import numba
 
     numba.set_num_threads(max(1, min(int(cpus), numba.config.NUMBA_NUM_THREADS)))

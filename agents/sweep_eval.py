@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Mapping, Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -56,28 +57,25 @@ def _flown_by_all(comparison: Mapping[str, Any], names: list[str], key: str) -> 
     return policy[:, flown], reference[:, flown]
 
 
-def _paired(policy: np.ndarray, reference: np.ndarray) -> np.ndarray | None:
-    """The paired per-episode changes against the controller, %; None where the controller's error is 0."""
-    return st.paired_percent_difference(policy, reference[0]) if policy.size and np.all(reference != 0) else None
-
-
 def aggregate_config(comparison: Mapping[str, Any], policy_names: list[str], reps: int = st.BOOTSTRAP_REPS,
                      seed: int = 0) -> dict[str, Any]:
-    """The per-config estimates (module docstring) from one compare() result."""
+    """The per-config estimates (module docstring) and paired per-episode changes from one compare() result."""
     def ci(scores: np.ndarray, aggregate: str) -> dict:
         return st.stratified_bootstrap_ci(scores, aggregate, reps, seed=seed).to_json()
 
     success = _scores(comparison, policy_names, "success")
     row: dict[str, Any] = {"seeds": len(policy_names), "episodes": comparison["episodes"], "success": ci(success, "mean"),
-                           "per_seed": {"success": success.mean(axis=1).tolist()},
+                           "per_seed": {"success": success.mean(axis=1).tolist()}, "paired_pct": {},
                            "success_iqm": ci(success.mean(axis=1, keepdims=True), "iqm"),
                            "analytic_success": float(_scores(comparison, [ANALYTIC_AGENT], "success").mean())}
     for key in ERROR_METRICS:
         short = key.split("_")[0]
         policy, reference = _flown_by_all(comparison, policy_names, key)
         row[f"{key}_episodes"] = policy.shape[1]
-        delta = _paired(policy, reference)
+        # the paired per-episode changes against the controller, %; none where the controller's error is 0
+        delta = st.paired_percent_difference(policy, reference[0]) if policy.size and np.all(reference != 0) else None
         row[f"d_{short}_rms_pct"] = None if delta is None else ci(delta, "iqm")
+        row["paired_pct"][key] = (np.zeros((len(policy_names), 0)) if delta is None else delta).tolist()
         if policy.shape[1] == 0:
             row.update({key: None, f"analytic_{key}": None, f"p_improve_{short}": None})
             row["per_seed"][key] = []
@@ -123,8 +121,7 @@ MARKDOWN_HEADER = (
 
 def markdown_rows(label: str, result: Mapping[str, Any]) -> list[str]:
     """One table row per config of one ``sweep_evaluation.json`` content, every number from it."""
-    def cell(estimate: Mapping[str, float] | None, decimals: int, unit: str = "") -> str:
-        return _cell(estimate, decimals, unit, markdown=True)
+    cell = partial(_cell, markdown=True)
 
     def plain(value: float | None, decimals: int) -> str:
         return f"{value:.{decimals}f}" if rf.is_number(value) else "–"
@@ -196,13 +193,8 @@ def evaluate_sweep(folder: str | Path, episodes: int = 20, seed: int = 1000, ove
                              trust_pickle=trust_pickle, reward=reward, vec_env=vec_env, num_envs=num_envs)
         by_run = {str(entry.get("run")): name for name, entry in comparison["agents"].items() if entry.get("run")}
         names = [by_run[str(run)] for run in runs]
-        row = aggregate_config(comparison, names, reps=reps)
-        row["runs"] = [str(run.relative_to(folder)) for run in runs]
-        row["paired_pct"] = {}
-        for key in ERROR_METRICS:
-            delta = _paired(*_flown_by_all(comparison, names, key))
-            row["paired_pct"][key] = (np.zeros((len(names), 0)) if delta is None else delta).tolist()
-        result["configs"][config_name] = row
+        result["configs"][config_name] = {**aggregate_config(comparison, names, reps=reps),
+                                          "runs": [str(run.relative_to(folder)) for run in runs]}
     result["table"] = format_sweep_table(result)
     print(result["table"], file=stream, flush=True)
     if left_out:
@@ -245,12 +237,9 @@ def write_sweep_plots(result: Mapping[str, Any], out: Path) -> None:
         axis.set_xticks(range(len(configs)), configs, rotation=20, ha="right", fontsize=8)
         axis.set_title(title, fontsize=10)
         axis.grid(axis="y", alpha=0.3)
-    data, labels = [], []
-    for name, row in zip(configs, rows):
-        for key, short in (("pos_rms_mm", "pos"), ("att_rms_deg", "att")):
-            values = np.asarray(row["paired_pct"][key], dtype=float).ravel()
-            data.append(values[np.isfinite(values)])
-            labels.append(f"{name}\n{short}")
+    paired = (np.asarray(row["paired_pct"][key], dtype=float).ravel() for row in rows for key in ERROR_METRICS)
+    data = [values[np.isfinite(values)] for values in paired]
+    labels = [f"{name}\n{key.split('_')[0]}" for name in configs for key in ERROR_METRICS]
     axis = axes.flat[5]
     axis.boxplot(data, tick_labels=labels, showfliers=False)  # whiskers 1.5 IQR; the outliers are in the JSON
     axis.axhline(0.0, color="black", lw=0.8)
