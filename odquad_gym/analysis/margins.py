@@ -34,7 +34,7 @@ from odquad_gym import cli
 from odquad_gym.analysis.linearize import LinearizedLoop, PlantChange, TrimPoint, default_trims, modes
 from odquad_gym.config import CONFIG_DIR
 from odquad_gym.control import ControllerConfig
-from odquad_gym.outputs import write_json
+from odquad_gym.outputs import save_figure, write_json
 from odquad_gym.sensors import MAX_POSE_LATENCY
 
 SAMPLE_PERIOD = 1e-3  # s, the loop's control period: latencies are whole samples of it
@@ -134,8 +134,7 @@ def plot_regions(regions: dict[str, np.ndarray], path: Path) -> None:
         axis.set_xlabel("vehicle mass scale (controller: 1)")
     np.atleast_1d(axes)[0].set_ylabel("uniform rotor time constant (ms; controller assumes 20)")
     figure.colorbar(image, ax=axes, label="log10 spectral radius (< 0: stable)")
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    save_figure(figure, path)
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -88,7 +88,7 @@ COMMON_SCHEMA: dict[str, Validator] = {
     "residual_scale": number(0.0, 1.0, low_open=True),
     "residual_servo_scale": optional(number(0.0, 1.0, low_open=True)),  # null: residual_scale
     "residual_filter_time_constant": number(0.0, 10.0),  # s, first-order low-pass of the residual; 0: off
-    "residual_deadband": number(0.0, 1.0, high_open=True),  # 1, |action| below it is the baseline; 0: off
+    "residual_deadband": number(0.0, 1.0, high_open=True),  # of the action range: an entry with |a| <= it is the baseline; 0: off
     # observation
     "lookahead": number(0.0, 10.0),
     "observation_clip": number(1.0, 1e6),

@@ -13,7 +13,7 @@ from odquad_gym import cli
 from odquad_gym.closed_loop import ClosedLoop
 from odquad_gym.control import ControllerConfig
 from odquad_gym.control.config import merge_settings
-from odquad_gym.outputs import write_json
+from odquad_gym.outputs import save_figure, write_json
 from odquad_gym.rotations import wrap_angle
 from odquad_gym.sensors import SensorNoise
 
@@ -140,9 +140,12 @@ def positive_int(text: str) -> int:
     return value
 
 
+parse_controller_override = cli.key_value("--controller", MAX_OVERRIDE_LENGTH)
+
+
 def controller_override(text: str) -> dict:
     """``a.b=value`` -> {"a": {"b": value}}, the value read as a YAML scalar."""
-    key, value = cli.key_value("--controller", MAX_OVERRIDE_LENGTH)(text)
+    key, value = parse_controller_override(text)
     for part in reversed(key.split(".")):
         value = {part: value}
     return value
@@ -248,10 +251,7 @@ def _axes_grid(rows: int, title: str):
 
 def _save(figure, path: Path) -> None:
     figure.tight_layout()
-    figure.savefig(path, dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close(figure)
+    save_figure(figure, path)
 
 
 def _plot_pose(log: RunLog, values: np.ndarray, path: Path, title: str, quantity: str, prefix: str,
