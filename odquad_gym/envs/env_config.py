@@ -43,8 +43,7 @@ CONTROL_RATE_HZ = 1000  # physics and inner controller (plant timestep 1e-3 s)
 # Nyquist frequency of the 1 kHz sensor samples: a joint-rate filter cut-off at or above it
 # does not filter (its discretization aliases).
 SENSOR_NYQUIST_HZ = CONTROL_RATE_HZ / 2
-# a longer history than 16 policy steps is a recurrent policy's job, not a wider observation's
-MAX_OBSERVATION_HISTORY = 16
+MAX_OBSERVATION_HISTORY = 32  # policy steps: 0.64 s at 50 Hz, room for a 0.5-s window (25 steps)
 
 
 # ----------------------------------------------------------------- env-specific validators
