@@ -22,9 +22,12 @@ import numpy as np
 from odquad_gym.config import as_float, as_int, printable, quote
 from odquad_gym.outputs import check_writable, save_figure, write_json
 
+from . import protocol
 from . import run_folder as rf
+from . import statistics as st
 from .baseline import BaselineAgent
 from .config import env_id as check_env_id
+from .protocol import align
 
 ANALYTIC, ANALYTIC_NO_COMP, ANALYTIC_FULL = "analytic", "analytic_no_comp", "analytic_full_io"
 # key, title, unit, decimals
@@ -231,8 +234,15 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
             overrides: Mapping[str, Any] | None = None, max_episode_steps: int | None = None,
             out: str | Path | None = None, full_baseline: bool | None = None, best: bool = False,
             skip_seconds: float = 0.0, plots: bool = True, stream=None, trust_pickle: bool = False,
-            reward: str = "run", vec_env: str = "batched", num_envs: int = DEFAULT_EVAL_ENVS) -> dict[str, Any]:
+            reward: str = "run", vec_env: str = "batched", num_envs: int = DEFAULT_EVAL_ENVS,
+            condition: str | None = None, reps: int = st.BOOTSTRAP_REPS) -> dict[str, Any]:
     """Run the analytic agents and every run on the same seeds; print the table; write the outputs to ``out``.
+
+    ``condition`` names a plant of ``configs/conditions.yaml`` (:mod:`agents.protocol`) that every row flies
+    (``overrides`` on top of it; :class:`agents.protocol.NotApplicable` if the env lacks one of its keys). With
+    runs, ``comparison["protocol"]`` is the test protocol's row of all of them as one set of training seeds
+    (success, regressions, paired changes with their two-level intervals of ``reps`` replicates), printed under
+    the table.
 
     ``vec_env`` "batched" runs ``num_envs`` episodes at a time, "dummy" one at a time (the same episodes).
     Returns the ``comparison.json`` content. A missing, corrupt or incompatible run, a run of another task
@@ -260,6 +270,8 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
     else:
         env_id = check_env_id("env_id", env_id)
     rf.env_version(env_id)
+    if condition is not None:
+        scenario = {**protocol.condition_overrides(condition, env_id), **scenario}
     reward_overrides, reward_text = shared_reward(manifests, scenario, reward)
     shared = {**reward_overrides, **scenario}
 
@@ -319,7 +331,7 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
         "env_id": env_id, "episodes": episodes, "seeds": [seed + i for i in range(episodes)],
         "scenario_overrides": scenario, "plant_overrides": plant(baseline), "max_episode_steps": max_episode_steps,
         "observed_controller": {k: trained[k] for k in observed_only if k in trained},
-        "skip_seconds": skip_seconds,
+        "skip_seconds": skip_seconds, "condition": condition, "split": protocol.split_of(seed, episodes),
         "reference": ANALYTIC, "reward": {"source": reward, "overrides": reward_overrides, "description": reward_text},
         "definitions": DEFINITIONS, "agents": {},
     }
@@ -334,6 +346,11 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
             entry.update(run=str(spec.agent.path), num_timesteps=spec.agent.manifest.get("num_timesteps"))
         comparison["agents"][spec.name] = entry
     table = format_table(comparison)
+    if policies := [spec.name for spec in specs if spec.kind == "policy"]:
+        comparison["protocol"] = protocol.aggregate(comparison, policies, reps=reps)
+        table += (f"\n\nthe test protocol, the {len(policies)} runs as one set of training seeds "
+                  f"(episodes of the {comparison['split']} range; 95 % two-level bootstrap intervals):\n"
+                  + protocol.format_rows({condition or "as trained": comparison["protocol"]}))
     print(table, file=stream, flush=True)
     if out is not None:
         out = Path(out)
@@ -350,15 +367,6 @@ def _short(name: str, width: int = AGENT_NAME_WIDTH) -> str:
     name = printable(name)  # a run folder's name reaches the terminal: no newline or ANSI escape of it
     head = (width - 1) // 2
     return name if len(name) <= width else f"{name[:head]}~{name[len(name) - (width - 1 - head):]}"
-
-
-def align(rows: list[list[str]], rule_at: int) -> list[str]:
-    """Text columns: the first left-aligned, the others right-aligned; a rule of dashes before row ``rule_at``."""
-    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(row, widths))).rstrip()
-             for row in rows]
-    lines.insert(rule_at, "  ".join("-" * w for w in widths))
-    return lines
 
 
 def format_table(comparison: Mapping[str, Any]) -> str:

@@ -22,6 +22,8 @@ import yaml
 from odquad_gym.config import CONFIG_DIR, boolean, choice, did_you_mean, integer, load_yaml, number, optional, quote
 from odquad_gym.envs.env_config import MAX_OBSERVATION_HISTORY
 
+from .protocol import check_training_seeds
+
 DEFAULT_CONFIG = CONFIG_DIR / "ppo_residual_hover_mismatch.yaml"
 Validator = Callable[[str, Any], Any]
 
@@ -224,6 +226,10 @@ def validate_config(raw: Mapping[str, Any], where: str = "config") -> dict[str, 
         raise ValueError(f"{where}: expected a mapping, got {type(raw).__name__}")
     try:
         config = check_section({**OPTIONAL_KEYS, **raw}, SCHEMA, "")
+    except ValueError as error:
+        raise ValueError(f"{where}: {error}") from None
+    try:
+        check_training_seeds(config)  # the test range is for reported rows alone
     except ValueError as error:
         raise ValueError(f"{where}: {error}") from None
     cloning = config["behaviour_cloning"]

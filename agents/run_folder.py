@@ -11,7 +11,6 @@ finds the newest complete save. A symbolic link anywhere in the folder is refuse
 from __future__ import annotations
 
 import datetime as _dt
-import math
 import os
 import pickle
 import platform
@@ -48,11 +47,6 @@ MAX_HISTORY_BYTES = 16 << 20  # eval.json grows by ~50 bytes per evaluation
 def now() -> str:
     """The local time with its offset, to the second: the timestamps of run.json and sweep.json."""
     return _dt.datetime.now().astimezone().isoformat(timespec="seconds")
-
-
-def is_number(value: Any) -> bool:
-    """A finite int or float of JSON (a bool is no number)."""
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 # ------------------------------------------------------------------ writing

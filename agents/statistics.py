@@ -1,4 +1,9 @@
-"""Aggregate statistics over training seeds, as rliable defines them (Agarwal et al., NeurIPS 2021).
+"""Aggregate statistics over training seeds and episodes.
+
+The test protocol (:mod:`agents.protocol`) reports every row with :func:`two_level_bootstrap_ci`: the
+training seeds resampled, then the episodes within each resampled seed, so that the interval covers
+both which policies were trained and which episodes were drawn. The rliable estimators below
+(Agarwal et al., NeurIPS 2021) resample the seeds alone, the episodes held fixed.
 
 Scores are a ``(runs, tasks)`` matrix: a row per training seed, a column per task (here a held-out
 episode, the same ``reset(seed=...)`` for every run, so the columns pair across runs and with the
@@ -25,6 +30,7 @@ CI_SIZE = 0.95
 BOOTSTRAP_REPS = 50_000
 # replicates are aggregated in blocks of this many, so that memory stays bounded for large matrices
 BLOCK_VALUES = 4_000_000
+WORST_QUANTILE = 0.9  # the worst decile's edge of a lower-is-better change
 
 
 def _matrix(scores, key: str = "scores") -> np.ndarray:
@@ -89,6 +95,42 @@ def stratified_bootstrap_ci(scores, aggregate: str = "iqm", reps: int = BOOTSTRA
     return Estimate(float(function(matrix)), *interval)
 
 
+def worst_decile(values, axis=None) -> float | np.ndarray:
+    """The 90th percentile of per-episode changes where lower is better: a tenth of the episodes are worse."""
+    return np.quantile(np.asarray(values, dtype=float), WORST_QUANTILE, axis=axis)
+
+
+AGGREGATES["worst_decile"] = worst_decile
+
+
+def two_level_bootstrap_ci(scores, aggregate: str = "iqm", reps: int = BOOTSTRAP_REPS, size: float = CI_SIZE,
+                           seed: int = 0) -> Estimate:
+    """The aggregate of all of ``scores`` (seeds, episodes) and its two-level bootstrap percentile interval.
+
+    Each replicate draws ``seeds`` training seeds with replacement, then, within each drawn seed, its
+    ``episodes`` episodes with replacement (each seed's draw its own), and aggregates the ``seeds x episodes``
+    values. With one seed it is the episode bootstrap; with one episode, the seed bootstrap."""
+    matrix = _matrix(scores)
+    if aggregate not in AGGREGATES:
+        raise ValueError(f"aggregate: {aggregate!r} is not one of {sorted(AGGREGATES)}")
+    if not 0.0 < size < 1.0:
+        raise ValueError(f"size: {size} must be in (0, 1)")
+    if reps < 1:
+        raise ValueError(f"reps: {reps} must be >= 1")
+    function = AGGREGATES[aggregate]
+    runs, tasks = matrix.shape
+    rng = np.random.default_rng(seed)
+    block = max(1, BLOCK_VALUES // matrix.size)
+    values = []
+    for start in range(0, reps, block):
+        count = min(block, reps - start)
+        drawn_seeds = rng.integers(0, runs, size=(count, runs, 1))
+        drawn_episodes = rng.integers(0, tasks, size=(count, runs, tasks))
+        values.append(function(matrix[drawn_seeds, drawn_episodes].reshape(count, -1), axis=1))
+    low, high = np.quantile(np.concatenate(values), [(1.0 - size) / 2.0, (1.0 + size) / 2.0])
+    return Estimate(float(function(matrix)), float(low), float(high))
+
+
 def _pair(x, y, lower_is_better: bool) -> tuple[np.ndarray, np.ndarray]:
     """The two score matrices over the same tasks, negated where lower is better."""
     a, b = _matrix(x, "x"), _matrix(y, "y")
@@ -128,4 +170,4 @@ def paired_percent_difference(policy, reference) -> np.ndarray:
 
 
 __all__ = ["Estimate", "iqm", "paired_percent_difference", "probability_of_improvement", "probability_of_improvement_ci",
-           "stratified_bootstrap_ci"]
+           "stratified_bootstrap_ci", "two_level_bootstrap_ci", "worst_decile"]

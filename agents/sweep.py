@@ -484,7 +484,7 @@ class SweepResult:
 
 
 def format_index(index: Mapping[str, Any]) -> str:
-    from .comparison import align
+    from .protocol import align
 
     rows = [["trial", "status", "steps", "eval return", "error"]]
     for name, entry in index["trials"].items():

@@ -29,7 +29,7 @@ from typing import Any, Self
 import numpy as np
 
 from odquad_gym.cli import ArgumentParser, fail, int_in, output_dir
-from odquad_gym.config import read_text
+from odquad_gym.config import is_number, read_text
 from odquad_gym.outputs import UMASK, atomic_write, timestamped, write_json
 
 from . import run_folder as rf
@@ -220,9 +220,9 @@ class RunFolder:
         else (a folder of an older version) the best of eval.json."""
         if not (self.path / rf.BEST_POLICY_FILE).is_file():
             return -math.inf
-        if isinstance(best := self.manifest.get("best"), dict) and rf.is_number(best.get("mean_return")):
+        if isinstance(best := self.manifest.get("best"), dict) and is_number(best.get("mean_return")):
             return float(best["mean_return"])
-        return max((e["mean_return"] for e in self.eval_history if rf.is_number(e["mean_return"])), default=-math.inf)
+        return max((e["mean_return"] for e in self.eval_history if is_number(e["mean_return"])), default=-math.inf)
 
     def record_best(self, timesteps: int, mean_return: float) -> None:
         self.manifest["best"] = {"timesteps": int(timesteps), "mean_return": float(mean_return)}

@@ -21,6 +21,7 @@ import copy
 import difflib
 import functools
 import json
+import math
 import re
 import reprlib
 from collections.abc import Callable, Iterable, Mapping
@@ -59,6 +60,11 @@ Validator = Callable[[str, Any], Any]
 _REPR = reprlib.Repr()
 _REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 3, 8, 8, 8
 _REPR.maxstring = _REPR.maxother = _REPR.maxlong = QUOTE_CHARS
+
+
+def is_number(value: Any) -> bool:
+    """A finite int or float of JSON (a bool is no number)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
 def quote(value: Any) -> str:

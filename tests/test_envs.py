@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import odquad_gym
+from odquad_gym.envs.action_modes import ATTITUDE_ERROR, ResidualActionMode
 from odquad_gym.envs.odquad_env import ODQuadEnv
 from odquad_gym.envs.reward import REWARD_TERMS
 from odquad_gym.fast.closed_loop import build_loop
@@ -324,6 +325,42 @@ def test_the_residual_deadband_is_the_baseline_inside_and_continuous_beyond():
         np.testing.assert_array_equal([info[key] for info in gated], [info[key] for info in baseline])
     with pytest.raises(ValueError, match="residual_deadband"):
         make("ODQuad-Hover-v0", residual_deadband=1.0)
+
+
+def test_the_residual_shield_hands_large_errors_to_the_controller_and_holds():
+    """residual_shield_*: above a threshold of the measured error the period is the baseline bit for bit, for the
+    tripping period and shield_hold s after; below every threshold the residual acts as without a shield."""
+    pushed = np.full((20, 6), 0.5, np.float32)
+    free = rollout(make("ODQuad-Hover-v0"), 4, pushed)
+    wide = rollout(make("ODQuad-Hover-v0", residual_shield_attitude_deg=179.0, residual_shield_position=99.0), 4, pushed)
+    for key in ("applied_action", "pos_error", "att_error"):
+        np.testing.assert_array_equal([i[key] for i in wide[2]], [i[key] for i in free[2]])
+    assert not any(i["shielded"] for i in wide[2])
+    # a threshold every measured error exceeds: the controller flies every period, the residual reaches nothing
+    always = rollout(make("ODQuad-Hover-v0", residual_shield_position=1e-9), 4, pushed)
+    baseline = rollout(make("ODQuad-Hover-v0"), 4, np.zeros((20, 6)))
+    assert all(i["shielded"] for i in always[2])
+    for key in ("applied_action", "pos_error", "att_error"):
+        np.testing.assert_array_equal([i[key] for i in always[2]], [i[key] for i in baseline[2]])
+    # the hold, per world of a batch: world 0 trips once, world 1 never; hold 0.1 s = 5 periods of 20 ms
+    env = make("ODQuad-Hover-v0", residual_shield_attitude_deg=5.0, residual_shield_hold=0.1)
+    assert env.unwrapped.action_mode.shield_hold_periods == round(0.1 / env.unwrapped.dt) == 5
+    mode = ResidualActionMode(0.1, np.zeros(6), np.ones(6), policy_period=env.unwrapped.dt, num_worlds=2,
+                              shield_attitude=np.radians(5.0), shield_hold=0.1)
+    window, scale = ATTITUDE_ERROR
+    calm = np.zeros((2, env.observation_space.shape[0]), np.float32)
+    large = calm.copy()
+    large[0, window] = np.radians(6.0) / scale / np.sqrt(3.0) + 1e-3  # a 6 deg norm in world 0
+    actions, rows = np.full((2, 6), 0.5), np.arange(2)
+    seen = [mode.loop_inputs(actions, rows, large if k == 0 else calm)[0].tolist() for k in range(8)]
+    held = mode.shield_hold_periods
+    assert seen[: held + 1] == [[MODE_BASELINE, MODE_CORRECTION]] * (held + 1)
+    assert seen[held + 1:] == [[MODE_CORRECTION, MODE_CORRECTION]] * (8 - held - 1)
+    mode.loop_inputs(actions, rows, large)
+    mode.reset(np.array([0]))  # a new episode reopens the shield
+    assert mode.loop_inputs(actions, rows, calm)[0].tolist() == [MODE_CORRECTION, MODE_CORRECTION]
+    with pytest.raises(ValueError, match="residual_shield_attitude_deg"):
+        make("ODQuad-Hover-v0", residual_shield_attitude_deg=-1.0)
 
 
 # ---------------------------------------------------------------- actions

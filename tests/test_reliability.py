@@ -596,7 +596,7 @@ def test_tables_show_no_nan_and_no_raw_pipes_newlines_or_escapes():
     table = markdown_table({"st|udy": {"configs": {name: row}}})
     line = table.splitlines()[2]
     assert "nan" not in table and "\x1b" not in table and "\n| " not in line
-    assert line.startswith(r"| st\|udy / a\|b??[31mred |") and line.count(" | ") == 8
+    assert line.startswith(r"| st\|udy / a\|b??[31mred |") and line.count(" | ") == 9
     text = format_sweep_table({"sweep": "s\x1b", "episodes": 2, "seed": 0, "configs": {name: row}})
     assert "nan" not in text and "\x1b" not in text and len(text.splitlines()) == 4
     assert "\n" not in _short("run\nwith\x1b[2J") and "\x1b" not in _short("x\x1b[2J")

@@ -92,11 +92,12 @@ def test_the_readme_table_comes_from_the_evaluation_file(tmp_path, capsys):
            "pos_rms_mm": estimate(4.0, 3.5, 4.5), "analytic_pos_rms_mm": 6.0,
            "att_rms_deg": estimate(0.2, 0.15, 0.25), "analytic_att_rms_deg": 0.3,
            "d_pos_rms_pct": estimate(-33.3, -40.0, -25.0), "d_att_rms_pct": None,
-           "p_improve_pos": estimate(0.8, 0.7, 0.9)}
+           "p_improve_pos": estimate(0.8, 0.7, 0.9), "regressions": {"count": 3, "of": 70},
+           "worst_decile_pos_pct": estimate(12.5, 5.0, 20.0)}
     table = markdown_table({"study": {"configs": {"mismatch": row}}})
     assert table.splitlines()[2] == (
-        "| study / mismatch | 5 × 20 | 90 [85, 95] (70) | 92 [80, 95] | 4.00 [3.50, 4.50] (6.00) | 0.200 [0.150, 0.250] (0.300) "
-        "| −33.3 [−40.0, −25.0] % | – | 0.80 [0.70, 0.90] |"
+        "| study / mismatch | 5 × 20 | 90 [85, 95] (70) | 3/70 | 4.00 [3.50, 4.50] (6.00) | 0.200 [0.150, 0.250] (0.300) "
+        "| −33.3 [−40.0, −25.0] % | +12.5 [+5.0, +20.0] % | – | 0.80 [0.70, 0.90] |"
     )
     bad = tmp_path / "sweep_evaluation.json"
     bad.write_text('{"configs": {"x": {}}}')
@@ -105,7 +106,7 @@ def test_the_readme_table_comes_from_the_evaluation_file(tmp_path, capsys):
 
 
 def test_a_configs_success_is_the_mean_and_the_iqm_of_the_seeds_rates():
-    from agents.sweep_eval import aggregate_config
+    from agents.protocol import aggregate as aggregate_config
 
     def episodes(successes, error):
         return [{"success": bool(s), "pos_rms_mm": error, "att_rms_deg": error} for s in successes]

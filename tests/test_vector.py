@@ -30,6 +30,8 @@ CASES = {
     "hover_residual": ("ODQuad-Hover-v0", "residual", {"episode_duration": 1.5}),
     "hover_full": ("ODQuad-Hover-Full-v0", "full", {"episode_duration": 0.2}),  # 100 steps at 500 Hz
     "hover_history": ("ODQuad-Hover-v0", "residual", {"episode_duration": 1.5, "observation_history": 3}),
+    "hover_shield": ("ODQuad-Hover-v0", "residual", {"episode_duration": 1.5, "residual_shield_attitude_deg": 3.0,
+                                                     "residual_shield_position": 0.05, "residual_shield_hold": 0.1}),
     "track_faults": ("ODQuad-Track-v0", "residual", {"episode_duration": 2.0, **FAULTY}),
     "grasp_through_the_grasp": ("ODQuad-GraspTransport-v0", "residual", {}),
 }
@@ -65,9 +67,10 @@ def test_the_vector_env_is_n_single_envs_with_the_same_seeds(case):
     vector, singles, _ = _fly_both(env_id, mode, overrides, steps)
     actions = _actions(mode, np.random.default_rng(3), steps)
     finished = [False] * N
-    endings = []
+    endings, shielded = [], False
     for t, action in enumerate(actions):
         observations, rewards, terminated, truncated, infos = vector.step(action)
+        shielded |= bool(infos["shielded"].any())
         for e, env in enumerate(singles):
             if finished[e]:  # NEXT_STEP autoreset: this step resets env e and ignores its action
                 observation, _ = env.reset()
@@ -78,6 +81,7 @@ def test_the_vector_env_is_n_single_envs_with_the_same_seeds(case):
                 finished[e] = end_terminated or end_truncated
                 assert infos["termination_reason"][e] == info["termination_reason"]
                 assert infos["grasped"][e] == info["grasped"]
+                assert infos["shielded"][e] == info["shielded"]
                 assert infos["faults"][e] == info["faults"]
                 for key in ("pos_error", "att_error", "wrench_true", "baseline_saturation", "applied_action"):
                     assert np.abs(infos[key][e] - info[key]).max() <= TOLERANCE, key
@@ -91,6 +95,7 @@ def test_the_vector_env_is_n_single_envs_with_the_same_seeds(case):
             plant_state = vector.unwrapped.envs[e].plant.data.qpos
             assert np.abs(plant_state - env.unwrapped.plant.data.qpos).max() <= TOLERANCE
     assert endings, "the case must end episodes, so that autoreset is tested"
+    assert shielded == ("residual_shield_position" in overrides), "a shield case must trip its shield"
     if env_id == "ODQuad-GraspTransport-v0":
         assert any(env.unwrapped.plant.grasped for env in singles)
 

@@ -22,6 +22,9 @@ residual_scale: 0.1                      # 1, residual action 1 = 0.1 x (12 N pe
 residual_servo_scale: null               # 1, the servos' own residual scale, (0, 1]; null: residual_scale
 residual_filter_time_constant: 0.0       # s, first-order low-pass of the residual action, one step per policy period; 0: off
 residual_deadband: 0.0                   # 1, dead band of the residual action: |a| <= it is the baseline, beyond it (|a| - d) / (1 - d); [0, 1)
+residual_shield_attitude_deg: 0.0        # deg, shield: above this measured attitude-error norm the controller flies alone; 0: off
+residual_shield_position: 0.0            # m, shield: the same for the measured position-error norm; 0: off
+residual_shield_hold: 1.0                # s, shield: the controller keeps authority this long after the last error above a threshold
 # --- observation
 lookahead: 0.5                           # s, look-ahead of the reference-offset observation
 observation_clip: 10.0                   # 1, normalized observations are clipped to +-this

@@ -52,7 +52,8 @@ INFO_FIELDS: dict[str, tuple[tuple[int, ...], Any]] = {
     "pos_error": ((3,), np.float64), "att_error": ((3,), np.float64), "joint_error": ((2,), np.float64),
     "wrench_true": ((6,), np.float64), "wrench_estimate": ((6,), np.float64), "baseline_action": ((6,), np.float64),
     "applied_action": ((6,), np.float64), "baseline_saturation": ((6,), np.float64), "time": ((), np.float64),
-    "termination_reason": ((), object), "grasped": ((), bool), "faults": ((), object), "mismatch": ((), object),
+    "termination_reason": ((), object), "grasped": ((), bool), "shielded": ((), bool), "faults": ((), object),
+    "mismatch": ((), object),
 }  # the single env's order, with reward_terms after time
 # how row_info reads each key's row: a view of the (k,) array, a Python scalar, or the object itself
 _ROW_KINDS = tuple((key, "scalar" if not shape and dtype is not object else "as is")
@@ -367,7 +368,7 @@ class ODQuadCore:
         rows = np.flatnonzero(active)
         for e in rows[self.batch.time[rows] >= self.next_plant_event[rows]]:
             self.next_plant_event[e] = self.worlds[e].apply_plant_events()
-        modes, inputs = self.action_mode.loop_inputs(actions, rows)
+        modes, inputs = self.action_mode.loop_inputs(actions, rows, self.frames)  # the shield reads the frames
         collision = np.zeros(n, dtype=bool)
         try:
             period = self.batch.run(self.control_steps_per_action, modes, inputs, active)
@@ -458,6 +459,7 @@ class ODQuadCore:
             "time": state[:, kernels.S.TIME].copy(),
             "termination_reason": REASON_NAMES[codes],
             "grasped": np.zeros(n, dtype=bool),
+            "shielded": self.action_mode.shielded & reported,
             "faults": np.empty(n, dtype=object),  # None where not reported
             "mismatch": np.empty(n, dtype=object),
         }

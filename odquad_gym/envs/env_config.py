@@ -88,6 +88,10 @@ COMMON_SCHEMA: dict[str, Validator] = {
     "residual_servo_scale": optional(number(0.0, 1.0, low_open=True)),  # null: residual_scale
     "residual_filter_time_constant": number(0.0, 10.0),  # s, first-order low-pass of the residual; 0: off
     "residual_deadband": number(0.0, 1.0, high_open=True),  # of the action range: an entry with |a| <= it is the baseline; 0: off
+    # the run-time shield (action_modes.ResidualActionMode): the controller alone while a measured error is large
+    "residual_shield_attitude_deg": number(0.0, 180.0),  # deg; 0: off
+    "residual_shield_position": number(0.0, 100.0),  # m; 0: off
+    "residual_shield_hold": number(0.0, 3600.0),  # s after the last observation over a threshold
     # observation
     "lookahead": number(0.0, 10.0),
     "observation_clip": number(1.0, 1e6),

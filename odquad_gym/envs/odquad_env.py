@@ -86,7 +86,11 @@ class ODQuadEnv(gym.Env):
     ``s`` = ``residual_scale`` (default 0.1), ``s_servo`` = ``residual_servo_scale`` (default
     null: ``s``); ``a`` is low-passed first when ``residual_filter_time_constant`` > 0 (one
     first-order step per policy period, 0 at reset; default 0: off), then gated by ``residual_deadband`` d
-    (each entry ``sign(a) max(|a| - d, 0) / (1 - d)``, default 0: off). Residual: the correction is added to the
+    (each entry ``sign(a) max(|a| - d, 0) / (1 - d)``, default 0: off). The run-time shield hands the period to
+    the controller alone (the baseline bit for bit) while the *measured* attitude-error norm of the observation the
+    policy acted on exceeds ``residual_shield_attitude_deg`` or its position-error norm ``residual_shield_position``
+    (0: that test off, the default), and for ``residual_shield_hold`` s after (default 1 s); ``info["shielded"]``
+    says when. Residual: the correction is added to the
     baseline command, then saturated to [0, 12] N, [-7, 7] N m; an all-zero action is the
     baseline bit for bit. Full: the command replaces the baseline (which still computes and
     is observed). Finite values outside [-1, 1] are clipped; NaN/inf or a shape other than
@@ -182,10 +186,11 @@ class ODQuadEnv(gym.Env):
     N m), ``baseline_saturation`` (6,) (share of the period's control steps in which the
     baseline's demand for each rotor / servo was beyond its limit, before the allocation's
     priority and the clip), ``time`` s, ``reward_terms`` dict, ``termination_reason`` str, ``grasped`` bool,
+    ``shielded`` bool (the residual shield gave the period to the controller; False in full mode),
     ``faults`` dict of the active faults, name -> parameters (``{}`` without any), e.g.
     ``{"rotor": {"rotor": 2, "loss": 0.3, "start": 4.0}, "gust": {"force": 3.1, "start": ...,
     "end": ...}, "servo": {"joint": "beta", "stuck": True, "angle": 0.05, "start": ...},
-    "heavy_object": {"mass": 1.8}}``, ``mismatch`` dict of the episode's plant (see below).
+    "heavy_object": {"mass": 1.2}}``, ``mismatch`` dict of the episode's plant (see below).
 
     **Arguments.** ``task``: "hover" | "track" | "grasp_transport" (set by the registry;
     ``env_id``, also set by the registry, is the id made, whose task and time limit the
