@@ -296,7 +296,7 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
     names, messages = {spec.name for spec in specs}, []
     for path, manifest in zip(runs, manifests):  # every run loaded first: a bad folder fails before the episodes
         own = own_overrides(manifest)
-        if plant(own) != trained:
+        if plant(own) != trained and condition is None:  # a condition sets the plant of every row
             messages.append(f"{path}: trained on other env overrides than {runs[0]}; the controller rows fly "
                             f"{runs[0]}'s ({quote(trained)})")
         with make_env(env_id, manifest["action_mode"], {**own, **shared}, max_episode_steps) as env:

@@ -52,7 +52,8 @@ MARKDOWN_HEADER = (
 
 
 def markdown_rows(label: str, result: Mapping[str, Any]) -> list[str]:
-    """One table row per config of one ``sweep_evaluation.json`` content, every number from it."""
+    """One table row per config of one ``sweep_evaluation.json`` content (or per condition of an
+    ``agents.evaluate --condition`` ``protocol.json``), every number from it."""
     cell = partial(protocol.cell, markdown=True)
 
     def plain(value: float | None, decimals: int) -> str:
@@ -65,7 +66,7 @@ def markdown_rows(label: str, result: Mapping[str, Any]) -> list[str]:
             f"| {cell(row['att_rms_deg'], 3)} ({plain(row['analytic_att_rms_deg'], 3)}) "
             f"| {cell(row['d_pos_rms_pct'], 1, '%')} | {cell(row.get('worst_decile_pos_pct'), 1, '%')} "
             f"| {cell(row['d_att_rms_pct'], 1, '%')} | {cell(row['p_improve_pos'], 2)} |"
-            for name, row in result["configs"].items()]
+            for name, row in (result["configs"] if "configs" in result else result["rows"]).items()]
 
 
 def markdown_table(results: Mapping[str, Mapping[str, Any]]) -> str:
@@ -74,9 +75,9 @@ def markdown_table(results: Mapping[str, Mapping[str, Any]]) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m agents.sweep_eval FILE [FILE ...]``: the markdown table of sweep evaluations."""
+    """``python -m agents.sweep_eval FILE [FILE ...]``: the markdown table of sweep evaluations and protocol files."""
     parser = ArgumentParser(prog="python -m agents.sweep_eval", description=main.__doc__)
-    parser.add_argument("files", nargs="+", metavar="FILE", help="sweep_evaluation.json files (agents.evaluate --sweep)")
+    parser.add_argument("files", nargs="+", metavar="FILE", help="sweep_evaluation.json (agents.evaluate --sweep) or protocol.json (agents.evaluate --condition) files")
     args = parser.parse_args(argv)
     rows = []
     for name in args.files:  # each file read and formatted once; a bad one is named

@@ -2,9 +2,13 @@
 # Every condition first sets the `neutral` keys (the nominal plant: no mismatch, no faults), then its own:
 # a row's plant is its condition's alone, whatever the runs were trained on. Keys an env lacks are dropped
 # from `neutral`; a condition that needs one (fault_object_* on Hover) is not applicable there.
-neutral:                                 # the configs/env/*.yaml defaults of every plant and fault key
+neutral:                                 # the configs/env/*.yaml defaults of every plant, disturbance and fault key
   model_mismatch: {enabled: false}
   sensor_noise: {pose_latency: 0.0}      # s, motion capture on time
+  wind_force_max: 0.5                    # N, the default steady wind and gusts of the task
+  gust_force_max: 1.0                    # N
+  gust_probability: 0.5                  # 1
+  gust_duration: 0.5                     # s
   fault_rotor_probability: 0.0           # 1, no rotor fault
   fault_rotor_loss_range: [0.1, 0.3]     # 1
   fault_rotor_start_range: [0.0, 10.0]   # s
