@@ -235,10 +235,11 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
             out: str | Path | None = None, full_baseline: bool | None = None, best: bool = False,
             skip_seconds: float = 0.0, plots: bool = True, stream=None, trust_pickle: bool = False,
             reward: str = "run", vec_env: str = "batched", num_envs: int = DEFAULT_EVAL_ENVS,
-            condition: str | None = None, reps: int = st.BOOTSTRAP_REPS) -> dict[str, Any]:
+            condition: str | None = None, reps: int = st.BOOTSTRAP_REPS,
+            conditions_file: str | Path = protocol.CONDITIONS_FILE) -> dict[str, Any]:
     """Run the analytic agents and every run on the same seeds; print the table; write the outputs to ``out``.
 
-    ``condition`` names a plant of ``configs/conditions.yaml`` (:mod:`agents.protocol`) that every row flies
+    ``condition`` names a plant of ``conditions_file`` (default ``configs/conditions.yaml``; :mod:`agents.protocol`) that every row flies
     (``overrides`` on top of it; :class:`agents.protocol.NotApplicable` if the env lacks one of its keys). With
     runs, ``comparison["protocol"]`` is the test protocol's row of all of them as one set of training seeds
     (success, regressions, paired changes with their two-level intervals of ``reps`` replicates), printed under
@@ -271,7 +272,7 @@ def compare(runs: Sequence[str | Path] = (), env_id: str | None = None, episodes
         env_id = check_env_id("env_id", env_id)
     rf.env_version(env_id)
     if condition is not None:
-        scenario = {**protocol.condition_overrides(condition, env_id), **scenario}
+        scenario = {**protocol.condition_overrides(condition, env_id, conditions_file), **scenario}
     reward_overrides, reward_text = shared_reward(manifests, scenario, reward)
     shared = {**reward_overrides, **scenario}
 

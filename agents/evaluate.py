@@ -47,7 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"the test protocol's range: validation {protocol.VALIDATION.start}..{protocol.VALIDATION.stop - 1} "
              f"(every choice), test {protocol.TEST.start}..{protocol.TEST.stop - 1} (reported rows only)")
     add("--condition", action="append", default=[], metavar="NAME",
-        help="fly every row on this plant of configs/conditions.yaml (repeat it; 'all': every one)")
+        help="fly every row on this plant of --conditions-file (repeat it; 'all': every one)")
+    add("--conditions-file", type=Path, default=protocol.CONDITIONS_FILE, metavar="FILE",
+        help="the named plants (default: the shipped configs/conditions.yaml; its format: a neutral block, conditions)")
     add("--out", type=output_dir, default=None, help="output folder (default runs/comparison-<timestamp>, output root)")
     add("--reward", choices=REWARD_SOURCES, default="run",
         help="one reward for every row: the first run's training-config reward (default) or the env's default")
@@ -74,13 +76,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         seed = protocol.check_split(args.split, args.seed, args.episodes)
-        conditions = protocol.condition_names(args.condition) if args.condition else [None]
+        conditions = protocol.condition_names(args.condition, args.conditions_file) if args.condition else [None]
     except ValueError as error:
         return fail(parser.prog, str(error))
     options = {"env_id": args.env, "episodes": args.episodes, "seed": seed, "overrides": dict(args.override),
                "max_episode_steps": args.max_episode_steps, "skip_seconds": args.skip, "best": args.best,
                "plots": not args.no_plots, "trust_pickle": args.trust_pickle, "reward": args.reward,
-               "vec_env": args.vec_env, "num_envs": args.num_envs}
+               "vec_env": args.vec_env, "num_envs": args.num_envs, "conditions_file": args.conditions_file}
     if args.sweep is not None and (args.runs or args.full_baseline):
         return fail(parser.prog, "--sweep DIR evaluates the sweep's trials; do not pass --runs or --full-baseline")
     out = args.out if args.sweep is not None else (args.out or timestamped("comparison")).resolve()

@@ -114,6 +114,14 @@ def env_keys(env_id: str) -> set[str]:
     return {*COMMON_SCHEMA, *TASKS[id_task_and_mode(env_id)[0]]().schema}
 
 
+def any_env_keys() -> set[str]:
+    """The config keys of every task."""
+    from odquad_gym.envs.env_config import COMMON_SCHEMA
+    from odquad_gym.tasks import TASKS
+
+    return {*COMMON_SCHEMA, *(key for task in TASKS.values() for key in task().schema)}
+
+
 class NotApplicable(ValueError):
     """A condition that needs a key the env does not have (a heavy object on Hover)."""
 
@@ -126,6 +134,8 @@ def condition_overrides(name: str, env_id: str, path=CONDITIONS_FILE) -> dict[st
         raise ValueError(f"condition: {quote(name)} is not one of {sorted(conditions)} ({path})")
     keys = env_keys(env_id)
     own = conditions[name]
+    if unknown := sorted(set(own) - any_env_keys()):
+        raise ValueError(f"{path}: conditions.{name}.{unknown[0]}: not an env config key of any task")
     if missing := sorted(set(own) - keys):
         raise NotApplicable(f"condition {name!r} is not applicable to {env_id} (it has no {', '.join(missing)})")
     return {**{k: v for k, v in neutral.items() if k in keys}, **own}

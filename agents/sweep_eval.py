@@ -97,7 +97,8 @@ def evaluate_sweep(folder: str | Path, episodes: int = 20, seed: int = 1000, ove
                    out: str | Path | None = None, env_id: str | None = None, max_episode_steps: int | None = None,
                    skip_seconds: float = 0.0, best: bool = False, plots: bool = True, reps: int = st.BOOTSTRAP_REPS,
                    trust_pickle: bool = False, reward: str = "run", stream=None, vec_env: str = "batched",
-                   num_envs: int = 16, condition: str | None = None) -> dict[str, Any]:
+                   num_envs: int = 16, condition: str | None = None,
+                   conditions_file: str | Path = protocol.CONDITIONS_FILE) -> dict[str, Any]:
     """Evaluate every finished trial of the sweep in ``folder``; returns ``sweep_evaluation.json``'s content."""
     from .comparison import compare
     from .config import load_config
@@ -127,7 +128,7 @@ def evaluate_sweep(folder: str | Path, episodes: int = 20, seed: int = 1000, ove
                              max_episode_steps=config["max_episode_steps"] if max_episode_steps is None else max_episode_steps,
                              out=out / config_name, best=best, skip_seconds=skip_seconds, plots=plots, stream=stream,
                              trust_pickle=trust_pickle, reward=reward, vec_env=vec_env, num_envs=num_envs,
-                             condition=condition, reps=reps)
+                             condition=condition, reps=reps, conditions_file=conditions_file)
         result["configs"][config_name] = {**comparison["protocol"],
                                           "runs": [str(run.relative_to(folder)) for run in runs]}
     result["table"] = format_sweep_table(result)

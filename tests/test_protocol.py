@@ -219,3 +219,22 @@ def test_evaluate_flies_each_condition_on_the_named_range(tmp_path, capsys):
     comparison = __import__("json").loads((out / "nominal" / "comparison.json").read_text())
     assert comparison["condition"] == "nominal"
     assert comparison["seeds"] == [protocol.TEST.start, protocol.TEST.start + 1]
+
+
+def test_a_users_conditions_file_is_read_and_checked(tmp_path, capsys):
+    from agents.evaluate import main
+
+    path = tmp_path / "plants.yaml"
+    path.write_text("neutral: {model_mismatch: {enabled: false}}\nconditions:\n  heavy: {vehicle_mas: 3.0}\n")
+    with pytest.raises(ValueError, match="conditions.heavy.vehicle_mas: not an env config key"):
+        protocol.condition_overrides("heavy", "ODQuad-Hover-v0", path)
+    path.write_text("neutral: {model_mismatch: {enabled: false}}\nconditions:\n"
+                    "  late: {sensor_noise: {pose_latency: 0.02}}\n")
+    assert protocol.condition_overrides("late", "ODQuad-Hover-v0", path) == {
+        "model_mismatch": {"enabled": False}, "sensor_noise": {"pose_latency": 0.02}}
+    out = tmp_path / "out"
+    assert main(["--runs", ZOO_HOVER[0], "--episodes", "1", "--override", "episode_duration=1.0", "--no-plots",
+                 "--conditions-file", str(path), "--condition", "all", "--out", str(out)]) == 0
+    assert list(__import__("json").loads((out / protocol.PROTOCOL_FILE).read_text())["rows"]) == ["late"]
+    assert main(["--runs", ZOO_HOVER[0], "--conditions-file", str(tmp_path / "none.yaml"), "--condition", "all"]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
