@@ -47,7 +47,12 @@ def check_writable(folder: str | os.PathLike) -> None:
     try:
         for candidate in reversed((folder, *folder.parents)):
             if not candidate.exists():
-                candidate.mkdir()
+                try:
+                    candidate.mkdir()
+                except FileExistsError:  # another command made it since (two evaluations into one parent)
+                    if not candidate.is_dir():
+                        raise
+                    continue
                 made.append(candidate)
         with tempfile.TemporaryFile(dir=folder):
             pass

@@ -238,3 +238,17 @@ def test_a_users_conditions_file_is_read_and_checked(tmp_path, capsys):
     assert list(__import__("json").loads((out / protocol.PROTOCOL_FILE).read_text())["rows"]) == ["late"]
     assert main(["--runs", ZOO_HOVER[0], "--conditions-file", str(tmp_path / "none.yaml"), "--condition", "all"]) == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_two_commands_checking_sibling_output_folders_at_once_both_pass(tmp_path, monkeypatch):
+    """check_writable: a parent that another command made between the look and the mkdir is no error."""
+    from pathlib import Path
+
+    from odquad_gym.outputs import check_writable
+
+    parent = tmp_path / "shared"
+    parent.mkdir()
+    real_exists = Path.exists
+    monkeypatch.setattr(Path, "exists", lambda self: False if self == parent else real_exists(self))
+    check_writable(parent / "nominal")  # the look says "missing", the mkdir finds it made
+    assert parent.is_dir() and not (parent / "nominal").exists()
