@@ -68,13 +68,23 @@ def _resample(rng: np.random.Generator, matrix: np.ndarray, count: int) -> np.nd
     return matrix[rng.integers(0, runs, size=(count, runs, tasks)), np.arange(tasks)]
 
 
+def _resample_two_level(rng: np.random.Generator, matrix: np.ndarray, count: int) -> np.ndarray:
+    """``count`` replicates of ``matrix`` (seeds, episodes): the seeds drawn with replacement, then each drawn
+    seed's episodes drawn with replacement, its own draw: (count, seeds, episodes)."""
+    runs, tasks = matrix.shape
+    drawn_seeds = rng.integers(0, runs, size=(count, runs, 1))
+    drawn_episodes = rng.integers(0, tasks, size=(count, runs, tasks))
+    return matrix[drawn_seeds, drawn_episodes]
+
+
 def _percentile_interval(statistic: Callable[..., np.ndarray], matrices: Sequence[np.ndarray], reps: int, size: float,
-                         seed: int) -> tuple[float, float]:
+                         seed: int, resample=_resample) -> tuple[float, float]:
     """The percentile interval of ``statistic`` over ``reps`` bootstrap replicates of the (runs, tasks) ``matrices``,
-    each resampled per task, in blocks of bounded memory (a replicate's statistic pairs the runs of all matrices)."""
+    each drawn by ``resample`` (default: per task), in blocks of bounded memory (a replicate's statistic pairs the
+    runs of all matrices)."""
     rng = np.random.default_rng(seed)
     block = max(1, BLOCK_VALUES // (math.prod(m.shape[0] for m in matrices) * matrices[0].shape[1]))
-    values = np.concatenate([statistic(*(_resample(rng, m, min(block, reps - start)) for m in matrices))
+    values = np.concatenate([statistic(*(resample(rng, m, min(block, reps - start)) for m in matrices))
                              for start in range(0, reps, block)])
     low, high = np.quantile(values, [(1.0 - size) / 2.0, (1.0 + size) / 2.0])
     return float(low), float(high)
@@ -83,6 +93,11 @@ def _percentile_interval(statistic: Callable[..., np.ndarray], matrices: Sequenc
 def stratified_bootstrap_ci(scores, aggregate: str = "iqm", reps: int = BOOTSTRAP_REPS, size: float = CI_SIZE,
                             seed: int = 0) -> Estimate:
     """The aggregate of ``scores`` (runs, tasks) and its stratified-bootstrap percentile interval."""
+    return _bootstrap_estimate(scores, aggregate, reps, size, seed, _resample)
+
+
+def _bootstrap_estimate(scores, aggregate: str, reps: int, size: float, seed: int, resample) -> Estimate:
+    """The aggregate of all of ``scores`` and its percentile interval over replicates drawn by ``resample``."""
     matrix = _matrix(scores)
     if aggregate not in AGGREGATES:
         raise ValueError(f"aggregate: {aggregate!r} is not one of {sorted(AGGREGATES)}")
@@ -91,7 +106,8 @@ def stratified_bootstrap_ci(scores, aggregate: str = "iqm", reps: int = BOOTSTRA
     if reps < 1:
         raise ValueError(f"reps: {reps} must be >= 1")
     function = AGGREGATES[aggregate]
-    interval = _percentile_interval(lambda r: function(r.reshape(len(r), -1), axis=1), [matrix], reps, size, seed)
+    interval = _percentile_interval(lambda r: function(r.reshape(len(r), -1), axis=1), [matrix], reps, size, seed,
+                                    resample)
     return Estimate(float(function(matrix)), *interval)
 
 
@@ -110,25 +126,7 @@ def two_level_bootstrap_ci(scores, aggregate: str = "iqm", reps: int = BOOTSTRAP
     Each replicate draws ``seeds`` training seeds with replacement, then, within each drawn seed, its
     ``episodes`` episodes with replacement (each seed's draw its own), and aggregates the ``seeds x episodes``
     values. With one seed it is the episode bootstrap; with one episode, the seed bootstrap."""
-    matrix = _matrix(scores)
-    if aggregate not in AGGREGATES:
-        raise ValueError(f"aggregate: {aggregate!r} is not one of {sorted(AGGREGATES)}")
-    if not 0.0 < size < 1.0:
-        raise ValueError(f"size: {size} must be in (0, 1)")
-    if reps < 1:
-        raise ValueError(f"reps: {reps} must be >= 1")
-    function = AGGREGATES[aggregate]
-    runs, tasks = matrix.shape
-    rng = np.random.default_rng(seed)
-    block = max(1, BLOCK_VALUES // matrix.size)
-    values = []
-    for start in range(0, reps, block):
-        count = min(block, reps - start)
-        drawn_seeds = rng.integers(0, runs, size=(count, runs, 1))
-        drawn_episodes = rng.integers(0, tasks, size=(count, runs, tasks))
-        values.append(function(matrix[drawn_seeds, drawn_episodes].reshape(count, -1), axis=1))
-    low, high = np.quantile(np.concatenate(values), [(1.0 - size) / 2.0, (1.0 + size) / 2.0])
-    return Estimate(float(function(matrix)), float(low), float(high))
+    return _bootstrap_estimate(scores, aggregate, reps, size, seed, _resample_two_level)
 
 
 def _pair(x, y, lower_is_better: bool) -> tuple[np.ndarray, np.ndarray]:
